@@ -3,7 +3,7 @@
 //!
 //! # Layout
 //! - [`message`]: the five messages, one module each, documented with the paper figure
-//!   they come from, and [`Message`] / [`MessageKind`] over them.
+//!   they come from, and [`message::Message`] / [`message::MessageKind`] over them.
 //! - [`units`]: quantities (positions, headings, speeds, ...) stored as the scaled integers
 //!   that travel on the wire, with constructors and accessors in metres, radians and seconds.
 //! - [`position`]: positions in the site frame, offsets from them.
@@ -22,9 +22,9 @@
 //! randomness come in as arguments.
 
 mod bounded;
-mod macros;
 pub mod codes;
 pub mod ids;
+mod macros;
 pub mod message;
 pub mod position;
 #[cfg(feature = "serde")]
@@ -32,4 +32,5 @@ mod serde_support;
 pub mod units;
 
 pub use bounded::{Bounded, RangeError};
-pub use message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind, PROTOCOL_VERSION};
+/// The nalgebra this crate's API uses (points and vectors in metres), so users need not match its version.
+pub use nalgebra;

@@ -22,7 +22,7 @@ use crate::units::{Altitude, Coordinate, RelativeCoordinate};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
+    derive(serde::Deserialize),
     serde(deny_unknown_fields)
 )]
 pub struct Position {
@@ -31,12 +31,13 @@ pub struct Position {
     /// North.
     pub y: Coordinate,
     /// Up, when known.
-    #[cfg_attr(
-        feature = "serde",
-        serde(default, skip_serializing_if = "Option::is_none")
-    )]
+    #[cfg_attr(feature = "serde", serde(default))]
     pub z: Option<Altitude>,
 }
+
+// Optional fields are left out of JSON when absent, kept in binary formats.
+#[cfg(feature = "serde")]
+crate::serde_support::serialize_with_optionals!(Position { x, y ; z });
 
 impl Position {
     /// A position on the floor plan, without height, rounded to millimetres.

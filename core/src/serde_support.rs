@@ -78,12 +78,54 @@ pub(crate) fn deserialize_code<'de, D: Deserializer<'de>>(
         }
 
         fn visit_u64<E: de::Error>(self, code: u64) -> Result<u8, E> {
-            u8::try_from(code).map_err(|_| E::custom(format!("{} code {code} is outside 0..=255", self.list)))
+            u8::try_from(code)
+                .map_err(|_| E::custom(format!("{} code {code} is outside 0..=255", self.list)))
         }
 
         fn visit_i64<E: de::Error>(self, code: i64) -> Result<u8, E> {
-            u8::try_from(code).map_err(|_| E::custom(format!("{} code {code} is outside 0..=255", self.list)))
+            u8::try_from(code)
+                .map_err(|_| E::custom(format!("{} code {code} is outside 0..=255", self.list)))
         }
     }
     deserializer.deserialize_any(CodeVisitor { list, code_of_name })
 }
+
+/// Writes an optional field: left out of human-readable formats when absent (JSON shows
+/// no `"z": null`), always present in binary ones, which have no field names to go by.
+pub(crate) fn serialize_optional<S, T>(
+    fields: &mut S,
+    key: &'static str,
+    value: &Option<T>,
+    human_readable: bool,
+) -> Result<(), S::Error>
+where
+    S: serde::ser::SerializeStruct,
+    T: Serialize,
+{
+    if human_readable && value.is_none() {
+        fields.skip_field(key)
+    } else {
+        fields.serialize_field(key, value)
+    }
+}
+
+/// `Serialize` for a struct with optional fields, in the form of [`serialize_optional`]:
+/// `serialize_with_optionals!(Type { required, ... ; optional, ... })`.
+macro_rules! serialize_with_optionals {
+    ($ty:ident { $($field:ident),* ; $($optional:ident),* }) => {
+        impl serde::Serialize for $ty {
+            fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+                use serde::ser::SerializeStruct;
+                let human_readable = serializer.is_human_readable();
+                let count = [$(stringify!($field),)* $(stringify!($optional),)*].len();
+                let mut fields = serializer.serialize_struct(stringify!($ty), count)?;
+                $( fields.serialize_field(stringify!($field), &self.$field)?; )*
+                $( $crate::serde_support::serialize_optional(
+                    &mut fields, stringify!($optional), &self.$optional, human_readable)?; )*
+                fields.end()
+            }
+        }
+    };
+}
+
+pub(crate) use serialize_with_optionals;

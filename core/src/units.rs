@@ -257,13 +257,20 @@ mod tests {
         assert!(Coordinate::from_metres(10_000.0).is_ok());
         assert!(matches!(
             Coordinate::from_metres(10_000.001),
-            Err(RangeError::OutOfRangeSi { quantity: "Coordinate", .. })
+            Err(RangeError::OutOfRangeSi {
+                quantity: "Coordinate",
+                ..
+            })
         ));
         assert!(Coordinate::from_metres(f64::NAN).is_err());
         assert!(Speed::from_metres_per_second(f64::INFINITY).is_err());
         assert!(matches!(
             Distance::new(1_000_001),
-            Err(RangeError::OutOfRange { value: 1_000_001, max: 1_000_000, .. })
+            Err(RangeError::OutOfRange {
+                value: 1_000_001,
+                max: 1_000_000,
+                ..
+            })
         ));
         assert!(InformationQuality::new(8).is_err());
         assert!(Heading::new(3600).is_err());
@@ -280,6 +287,9 @@ mod tests {
 
     #[test]
     fn generation_time_is_the_time_modulo_65536_ms() {
-        assert_eq!(GenerationTime::from_timestamp(Timestamp(65_536 * 3 + 17)), GenerationTime(17));
+        assert_eq!(
+            GenerationTime::from_timestamp(Timestamp(65_536 * 3 + 17)),
+            GenerationTime(17)
+        );
     }
 }

@@ -12,7 +12,7 @@ use crate::units::GenerationTime;
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[cfg_attr(
     feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
+    derive(serde::Deserialize),
     serde(deny_unknown_fields)
 )]
 pub struct AckMcm {
@@ -33,12 +33,13 @@ pub struct AckMcm {
     /// The request answered; added.
     pub request_id: RequestId,
     /// Why; added.
-    #[cfg_attr(
-        feature = "serde",
-        serde(default, skip_serializing_if = "Option::is_none")
-    )]
+    #[cfg_attr(feature = "serde", serde(default))]
     pub reason: Option<AckReason>,
 }
+
+// Optional fields are left out of JSON when absent, kept in binary formats.
+#[cfg(feature = "serde")]
+crate::serde_support::serialize_with_optionals!(AckMcm { station_id, generation_time, station_type, current_position, destinater, maneuver, ack_mcm_response, request_id ; reason });
 
 /// The station an ACK_MCM is for (paper Fig. 1.19: station_type_destinater,
 /// station_id_destinater).

@@ -10,7 +10,7 @@ use crate::units::{Acceleration, GenerationTime, Heading, Speed, YawRate};
 #[derive(Debug, Clone, PartialEq, Eq)]
 #[cfg_attr(
     feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
+    derive(serde::Deserialize),
     serde(deny_unknown_fields)
 )]
 pub struct Cam {
@@ -23,12 +23,13 @@ pub struct Cam {
     /// The sender's position.
     pub current_position: Position,
     /// How the sender moves; added (the CA generation rules and trajectory prediction need it).
-    #[cfg_attr(
-        feature = "serde",
-        serde(default, skip_serializing_if = "Option::is_none")
-    )]
+    #[cfg_attr(feature = "serde", serde(default))]
     pub motion: Option<Motion>,
 }
+
+// Optional fields are left out of JSON when absent, kept in binary formats.
+#[cfg(feature = "serde")]
+crate::serde_support::serialize_with_optionals!(Cam { station_id, generation_time, station_type, current_position ; motion });
 
 /// How a station moves (added to the paper's CAM, after ETSI's high-frequency container).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -175,7 +175,11 @@ impl<'de> serde::Deserialize<'de> for PerceivedObjects {
             type Value = PerceivedObjects;
 
             fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                write!(f, "a list of at most {} perceived objects", PerceivedObjects::MAX)
+                write!(
+                    f,
+                    "a list of at most {} perceived objects",
+                    PerceivedObjects::MAX
+                )
             }
 
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {

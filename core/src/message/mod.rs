@@ -15,7 +15,7 @@ mod mcm;
 pub use ack_mcm::{AckMcm, Destinater};
 pub use cam::{Cam, Motion};
 pub use cpm::{Cpm, PerceivedObject, PerceivedObjects, SensorInformation};
-pub use denm::{DenmMessageType, Denm, ManagementContainer, SituationContainer, Termination};
+pub use denm::{Denm, DenmMessageType, ManagementContainer, SituationContainer, Termination};
 pub use mcm::{ManeuverContainer, Mcm};
 
 use crate::ids::StationId;
@@ -84,7 +84,7 @@ impl MessageKind {
 
 impl core::fmt::Display for MessageKind {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
+        f.pad(self.name())
     }
 }
 

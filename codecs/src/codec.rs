@@ -1,0 +1,167 @@
+//! The codec trait and the codec names and content types.
+
+use core::fmt;
+use core::str::FromStr;
+
+use coop_core::message::MessageType;
+use coop_core::message::{Message, MessageKind};
+
+use crate::{DecodeError, DecodeErrorKind};
+
+/// A way to put messages into bytes and back.
+pub trait Codec: Send + Sync {
+    /// Which codec this is.
+    fn id(&self) -> CodecId;
+
+    /// Appends the encoding of `message` to `out`.
+    fn encode_into(&self, message: &Message, out: &mut Vec<u8>);
+
+    /// Decodes one whole message.
+    ///
+    /// # Errors
+    /// [`DecodeError`] for anything but exactly one valid message.
+    fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError>;
+
+    /// The encoding of `message`.
+    fn encode(&self, message: &Message) -> Vec<u8> {
+        let mut out = Vec::with_capacity(64);
+        self.encode_into(message, &mut out);
+        out
+    }
+
+    /// Decodes one whole message that must be of kind `expected` (for instance the kind
+    /// its key expression names).
+    ///
+    /// # Errors
+    /// [`DecodeErrorKind::MessageIdMismatch`] when the bytes hold another kind, and every
+    /// error of [`Codec::decode`].
+    fn decode_expecting(
+        &self,
+        bytes: &[u8],
+        expected: MessageKind,
+    ) -> Result<Message, DecodeError> {
+        let message = self.decode(bytes)?;
+        if message.kind() == expected {
+            Ok(message)
+        } else {
+            Err(DecodeError::new(
+                self.id(),
+                DecodeErrorKind::MessageIdMismatch {
+                    expected,
+                    found: message.kind(),
+                },
+            ))
+        }
+    }
+}
+
+/// Decodes one whole message of type `T`.
+///
+/// # Errors
+/// As [`Codec::decode_expecting`].
+pub fn decode_as<T: MessageType>(codec: &dyn Codec, bytes: &[u8]) -> Result<T, DecodeError> {
+    let message = codec.decode_expecting(bytes, T::KIND)?;
+    // decode_expecting checked the kind, so this is always Ok.
+    T::try_from_message(message).map_err(|other| {
+        DecodeError::new(
+            codec.id(),
+            DecodeErrorKind::MessageIdMismatch {
+                expected: T::KIND,
+                found: other.kind(),
+            },
+        )
+    })
+}
+
+/// The codecs coop knows, whether or not this build includes them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum CodecId {
+    /// Unaligned PER.
+    Uper,
+    /// bincode 2.
+    Bincode,
+    /// JSON.
+    Json,
+}
+
+impl CodecId {
+    /// All codecs.
+    pub const ALL: [CodecId; 3] = [Self::Uper, Self::Bincode, Self::Json];
+
+    /// The short name (`uper`, `bincode`, `json`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Uper => "uper",
+            Self::Bincode => "bincode",
+            Self::Json => "json",
+        }
+    }
+
+    /// The content type that travels with an encoded sample (Zenoh's `Encoding`).
+    pub const fn content_type(self) -> &'static str {
+        match self {
+            Self::Uper => "application/coop+uper;v=1",
+            Self::Bincode => "application/coop+bincode;v=1",
+            Self::Json => "application/coop+json;v=1",
+        }
+    }
+
+    /// The codec of a content type written by [`CodecId::content_type`].
+    pub fn from_content_type(content_type: &str) -> Option<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|id| id.content_type() == content_type)
+    }
+
+    /// The codec itself, when this build includes it.
+    pub fn codec(self) -> Option<&'static dyn Codec> {
+        match self {
+            #[cfg(feature = "uper")]
+            Self::Uper => Some(&crate::Uper),
+            #[cfg(feature = "bincode")]
+            Self::Bincode => Some(&crate::Bincode),
+            #[cfg(feature = "json")]
+            Self::Json => Some(&crate::Json),
+            #[allow(unreachable_patterns)]
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for CodecId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+/// A codec name that is not `uper`, `bincode` or `json`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown codec {0:?}: expected uper, bincode or json")]
+pub struct UnknownCodec(pub String);
+
+impl FromStr for CodecId {
+    type Err = UnknownCodec;
+
+    fn from_str(name: &str) -> Result<Self, UnknownCodec> {
+        Self::ALL
+            .into_iter()
+            .find(|id| id.name() == name)
+            .ok_or_else(|| UnknownCodec(name.to_owned()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_content_types_round_trip() {
+        for id in CodecId::ALL {
+            assert_eq!(id.name().parse::<CodecId>(), Ok(id));
+            assert_eq!(CodecId::from_content_type(id.content_type()), Some(id));
+            assert_eq!(id.codec().map(Codec::id), Some(id));
+        }
+        assert!("per".parse::<CodecId>().is_err());
+        assert_eq!(CodecId::from_content_type("application/json"), None);
+    }
+}

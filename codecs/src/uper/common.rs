@@ -1,0 +1,112 @@
+//! Containers and types that several messages share.
+
+use coop_core::codes::StationType;
+use coop_core::message::ManeuverContainer;
+use coop_core::position::{Offset, Position};
+
+use super::bits::{BitReader, BitWriter};
+use crate::DecodeError;
+
+/// The extension bit of an extensible SEQUENCE. This version adds nothing, so it is 0.
+pub(super) fn write_no_extensions(w: &mut BitWriter<'_>) {
+    w.bool(false);
+}
+
+/// Reads past extension additions when a newer sender included some.
+pub(super) fn skip_extensions_if(r: &mut BitReader<'_>, extended: bool) -> Result<(), DecodeError> {
+    if extended {
+        r.skip_extension_additions()?;
+    }
+    Ok(())
+}
+
+/// ReferencePosition ::= SEQUENCE { x, y, z OPTIONAL } (no extension marker).
+pub(super) fn write_position(w: &mut BitWriter<'_>, position: &Position) {
+    let Position { x, y, z } = position;
+    w.bool(z.is_some());
+    w.bounded(*x);
+    w.bounded(*y);
+    if let Some(z) = z {
+        w.bounded(*z);
+    }
+}
+
+pub(super) fn read_position(
+    r: &mut BitReader<'_>,
+    name: &'static str,
+) -> Result<Position, DecodeError> {
+    r.enter(name);
+    let has_z = r.bool("z present")?;
+    let x = r.bounded("x")?;
+    let y = r.bounded("y")?;
+    let z = if has_z { Some(r.bounded("z")?) } else { None };
+    r.leave();
+    Ok(Position { x, y, z })
+}
+
+/// RelativePosition ::= SEQUENCE { dx, dy }.
+pub(super) fn write_offset(w: &mut BitWriter<'_>, offset: &Offset) {
+    let Offset { dx, dy } = offset;
+    w.bounded(*dx);
+    w.bounded(*dy);
+}
+
+pub(super) fn read_offset(
+    r: &mut BitReader<'_>,
+    name: &'static str,
+) -> Result<Offset, DecodeError> {
+    r.enter(name);
+    let dx = r.bounded("dx")?;
+    let dy = r.bounded("dy")?;
+    r.leave();
+    Ok(Offset { dx, dy })
+}
+
+/// BasicContainer ::= SEQUENCE { stationType, currentPosition, ... }.
+pub(super) fn write_basic_container(
+    w: &mut BitWriter<'_>,
+    station_type: StationType,
+    position: &Position,
+) {
+    write_no_extensions(w);
+    w.bounded(station_type);
+    write_position(w, position);
+}
+
+pub(super) fn read_basic_container(
+    r: &mut BitReader<'_>,
+) -> Result<(StationType, Position), DecodeError> {
+    let extended = r.bool("basic_container extension")?;
+    let station_type = r.bounded("station_type")?;
+    let position = read_position(r, "current_position")?;
+    skip_extensions_if(r, extended)?;
+    Ok((station_type, position))
+}
+
+/// ManeuverContainer ::= SEQUENCE { idIntersection, direction, entryArm, ... }.
+pub(super) fn write_maneuver(w: &mut BitWriter<'_>, maneuver: &ManeuverContainer) {
+    let ManeuverContainer {
+        id_intersection,
+        direction,
+        entry_arm,
+    } = maneuver;
+    write_no_extensions(w);
+    w.bounded(*id_intersection);
+    w.bounded(*direction);
+    w.bounded(*entry_arm);
+}
+
+pub(super) fn read_maneuver(r: &mut BitReader<'_>) -> Result<ManeuverContainer, DecodeError> {
+    r.enter("maneuver");
+    let extended = r.bool("extension")?;
+    let id_intersection = r.bounded("id_intersection")?;
+    let direction = r.bounded("direction")?;
+    let entry_arm = r.bounded("entry_arm")?;
+    skip_extensions_if(r, extended)?;
+    r.leave();
+    Ok(ManeuverContainer {
+        id_intersection,
+        direction,
+        entry_arm,
+    })
+}

@@ -1,0 +1,57 @@
+//! coop: cooperation messages for industrial autonomous vehicles (AGVs, AMRs), simulators and
+//! infrastructure beacons, after Grosset et al., "Collision and Obstacle Avoidance for
+//! Industrial Autonomous Vehicles".
+//!
+//! The five messages of the paper — CAM (awareness), DENM (alerts), CPM (perception), MCM
+//! (maneuver requests) and ACK_MCM (answers) — as Rust types ([`Cam`], [`Denm`], [`Cpm`],
+//! [`Mcm`], [`AckMcm`]), and the codecs that put them on the wire ([`codec`]): UPER of a
+//! normative ASN.1 module, bincode and JSON.
+//!
+//! ```
+//! use coop::codec::{Codec, Uper};
+//! use coop::codes::{Direction, ManeuverPhase, StationType};
+//! use coop::ids::{EntryArm, IntersectionId, RequestId, StationId, TaskPriority, Urgency};
+//! use coop::message::ManeuverContainer;
+//! use coop::nalgebra::Point2;
+//! use coop::position::Position;
+//! use coop::units::{Eta, GenerationTime};
+//! use coop::{Mcm, Message};
+//!
+//! // Robot 7 asks to cross intersection 3 straight on, arriving in 1.5 s.
+//! let request = Mcm {
+//!     station_id: StationId(7),
+//!     generation_time: GenerationTime(1234),
+//!     station_type: StationType::Iav,
+//!     current_position: Position::from_metres(Point2::new(10.0, 4.5))?,
+//!     maneuver: ManeuverContainer {
+//!         id_intersection: IntersectionId(3),
+//!         direction: Direction::Straight,
+//!         entry_arm: EntryArm(2),
+//!     },
+//!     request_id: RequestId(1),
+//!     phase: ManeuverPhase::Request,
+//!     eta: Eta::from_seconds(1.5)?,
+//!     task_priority: TaskPriority(5),
+//!     urgency: Urgency(0),
+//! };
+//! let bytes = Uper.encode(&Message::Mcm(request.clone()));
+//! assert_eq!(Uper.decode(&bytes)?, Message::Mcm(request));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
+pub use coop_core::{Bounded, RangeError, codes, ids, nalgebra, position, units};
+
+/// The parts of the messages (containers, lists) and the protocol version.
+pub mod message {
+    pub use coop_core::message::{
+        DenmMessageType, Destinater, ManagementContainer, ManeuverContainer, MessageType, Motion,
+        PROTOCOL_VERSION, PerceivedObject, PerceivedObjects, SensorInformation, SituationContainer,
+        Termination,
+    };
+}
+
+/// Codecs: UPER, bincode and JSON behind one trait.
+pub mod codec {
+    pub use coop_codecs::*;
+}

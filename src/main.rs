@@ -1,0 +1,9 @@
+//! The `coop` command line.
+
+mod cli;
+
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    cli::main()
+}
