@@ -39,6 +39,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+#![forbid(unsafe_code)]
+
 pub use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
 pub use coop_core::{Bounded, RangeError, codes, ids, nalgebra, position, units};
 

@@ -15,6 +15,7 @@ use ::bincode::error::DecodeError as BincodeError;
 use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind, PROTOCOL_VERSION};
 use serde::de::{Deserialize, DeserializeSeed, Deserializer};
 
+use crate::error::field_path;
 use crate::{Codec, CodecId, DecodeError, DecodeErrorKind};
 
 /// The largest input accepted: far above any valid message (a CPM with 128 objects is
@@ -118,10 +119,7 @@ fn body_of<T: for<'de> Deserialize<'de>>(kind: MessageKind, body: &[u8]) -> Resu
             extra: body.len() - read,
         })),
         Err(cause) => {
-            let field = match path.as_deref() {
-                None | Some(".") | Some("") => kind.name().to_owned(),
-                Some(path) => format!("{}.{path}", kind.name()),
-            };
+            let field = field_path(kind, path.as_deref().unwrap_or(""));
             Err(error(kind_of(cause, field, body.len())))
         }
     }
@@ -142,6 +140,8 @@ fn kind_of(cause: BincodeError, field: String, body_len: usize) -> DecodeErrorKi
             value: u64::from(found),
             at_bit: 0,
         },
+        // What the model's serde forms refuse (ranges, sizes, variants).
+        BincodeError::OtherString(reason) => DecodeErrorKind::Invalid { field, reason },
         other => DecodeErrorKind::Invalid {
             field,
             reason: other.to_string(),

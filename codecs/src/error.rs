@@ -20,6 +20,17 @@ impl DecodeError {
     }
 }
 
+/// The path of a field of a `kind` message from serde_path_to_error's path inside it
+/// (`.` for the message itself, `[1].x` where a format has no field names).
+#[cfg(any(feature = "bincode", feature = "json"))]
+pub(crate) fn field_path(kind: MessageKind, inner: &str) -> String {
+    match inner {
+        "" | "." => kind.name().to_owned(),
+        _ if inner.starts_with('[') => format!("{}{inner}", kind.name()),
+        _ => format!("{}.{inner}", kind.name()),
+    }
+}
+
 /// What is wrong with refused input. `field` is a dotted path into the message
 /// (`cam.current_position.x`); UPER errors also give the bit offset where the field starts.
 ///

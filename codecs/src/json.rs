@@ -12,6 +12,7 @@ use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
+use crate::error::field_path;
 use crate::{Codec, CodecId, DecodeError, DecodeErrorKind};
 
 /// The largest input accepted (a CPM with 128 objects is about 40 KiB of JSON).
@@ -103,12 +104,7 @@ fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, Decode
 
 fn body_of<T: DeserializeOwned>(kind: MessageKind, body: Value) -> Result<T, DecodeError> {
     serde_path_to_error::deserialize(body).map_err(|cause| {
-        let path = cause.path().to_string();
-        let field = if path == "." {
-            kind.name().to_owned()
-        } else {
-            format!("{}.{path}", kind.name())
-        };
+        let field = field_path(kind, &cause.path().to_string());
         invalid(&field, cause.into_inner().to_string())
     })
 }

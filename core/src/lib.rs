@@ -21,6 +21,8 @@
 //! Nothing in this crate reads a clock, opens a socket or starts a runtime: time and
 //! randomness come in as arguments.
 
+#![forbid(unsafe_code)]
+
 mod bounded;
 pub mod codes;
 pub mod ids;

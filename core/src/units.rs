@@ -285,6 +285,33 @@ mod tests {
         assert!(Heading::from_radians(f64::NAN).is_err());
     }
 
+    proptest::proptest! {
+        #[test]
+        fn quantisation_error_is_at_most_half_a_step(
+            metres in -10_000.0..=10_000.0f64,
+            speed in -20.0..=20.0f64,
+            yaw_rate in -6.28..=6.28f64,
+            seconds in 0.0..=65.5f64,
+        ) {
+            let half_mm = 0.000_5 + 1e-9;
+            proptest::prop_assert!((Coordinate::from_metres(metres)?.metres() - metres).abs() <= half_mm);
+            proptest::prop_assert!((Speed::from_metres_per_second(speed)?.metres_per_second() - speed).abs() <= 0.005 + 1e-9);
+            let step = PI / 1800.0;
+            proptest::prop_assert!(
+                (YawRate::from_radians_per_second(yaw_rate)?.radians_per_second() - yaw_rate).abs() <= step / 2.0 + 1e-12
+            );
+            proptest::prop_assert!((Eta::from_seconds(seconds)?.seconds() - seconds).abs() <= 0.000_5 + 1e-9);
+        }
+
+        #[test]
+        fn headings_are_within_half_a_tenth_of_a_degree_around_the_circle(angle in -100.0..100.0f64) {
+            let back = Heading::from_radians(angle)?.radians();
+            let difference = (back - angle).rem_euclid(TAU);
+            let distance = difference.min(TAU - difference);
+            proptest::prop_assert!(distance <= PI / 3600.0 + 1e-9, "{angle} came back as {back}");
+        }
+    }
+
     #[test]
     fn generation_time_is_the_time_modulo_65536_ms() {
         assert_eq!(
