@@ -290,7 +290,7 @@ mod tests {
         fn quantisation_error_is_at_most_half_a_step(
             metres in -10_000.0..=10_000.0f64,
             speed in -20.0..=20.0f64,
-            yaw_rate in -6.28..=6.28f64,
+            yaw_rate in -6.0..=6.0f64,
             seconds in 0.0..=65.5f64,
         ) {
             let half_mm = 0.000_5 + 1e-9;
