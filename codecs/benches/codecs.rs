@@ -3,6 +3,9 @@
 
 use std::hint::black_box;
 
+#[path = "../tests/reference/rasn_cam.rs"]
+mod rasn_cam;
+
 use coop_codecs::{Bincode, Codec, Json, Uper};
 use coop_core::message::Message;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -51,5 +54,43 @@ fn codecs(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, codecs);
+/// The reference in the same run: rasn's UPER on the same ASN.1 types, for the CAM, and
+/// the round trip (encode then decode) that the target is about.
+fn uper_against_rasn(c: &mut Criterion) {
+    let messages = typical_messages();
+    let Some((_, message @ Message::Cam(cam))) = messages.iter().find(|(kind, _)| *kind == "cam")
+    else {
+        panic!("no typical CAM vector");
+    };
+    let reference = rasn_cam::from_coop(cam);
+    let bytes = Uper.encode(message);
+    assert_eq!(
+        rasn::uper::encode(&reference).expect("rasn encodes"),
+        bytes,
+        "rasn and coop disagree"
+    );
+
+    let mut group = c.benchmark_group("cam/rasn-uper");
+    group.bench_function("encode", |b| {
+        b.iter(|| rasn::uper::encode(black_box(&reference)))
+    });
+    group.bench_function("decode", |b| {
+        b.iter(|| rasn::uper::decode::<rasn_cam::Cam>(black_box(&bytes)))
+    });
+    group.bench_function("round trip", |b| {
+        b.iter(|| {
+            let encoded = rasn::uper::encode(black_box(&reference)).expect("rasn encodes");
+            rasn::uper::decode::<rasn_cam::Cam>(&encoded)
+        })
+    });
+    group.finish();
+
+    let mut group = c.benchmark_group("cam/uper");
+    group.bench_function("round trip", |b| {
+        b.iter(|| Uper.decode(&Uper.encode(black_box(message))))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, codecs, uper_against_rasn);
 criterion_main!(benches);

@@ -108,21 +108,30 @@ fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, Decode
 }
 
 fn body_of<T: for<'de> Deserialize<'de>>(kind: MessageKind, body: &[u8]) -> Result<T, DecodeError> {
+    match ::bincode::serde::decode_from_slice::<T, _>(body, CONFIG) {
+        Ok((message, read)) if read == body.len() => Ok(message),
+        Ok((_, read)) => Err(error(DecodeErrorKind::TrailingBytes {
+            extra: body.len() - read,
+        })),
+        Err(cause) => Err(error(kind_of(
+            cause,
+            path_of_error::<T>(kind, body),
+            body.len(),
+        ))),
+    }
+}
+
+/// Where in `body` decoding fails: decoded again with path tracking, which costs too much
+/// to pay on every message that decodes.
+#[cold]
+fn path_of_error<T: for<'de> Deserialize<'de>>(kind: MessageKind, body: &[u8]) -> String {
     let mut path = None;
     let seed = PathTracking {
         path: &mut path,
         _type: PhantomData::<T>,
     };
-    match ::bincode::serde::seed_decode_from_slice(seed, body, CONFIG) {
-        Ok((message, read)) if read == body.len() => Ok(message),
-        Ok((_, read)) => Err(error(DecodeErrorKind::TrailingBytes {
-            extra: body.len() - read,
-        })),
-        Err(cause) => {
-            let field = field_path(kind, path.as_deref().unwrap_or(""));
-            Err(error(kind_of(cause, field, body.len())))
-        }
-    }
+    let _ = ::bincode::serde::seed_decode_from_slice(seed, body, CONFIG);
+    field_path(kind, path.as_deref().unwrap_or(""))
 }
 
 fn kind_of(cause: BincodeError, field: String, body_len: usize) -> DecodeErrorKind {

@@ -5,18 +5,27 @@ use coop_core::message::MessageKind;
 use crate::CodecId;
 
 /// Input that is not exactly one valid message, with the codec that refused it.
+///
+/// Boxed, so that the `Result` of every field a decoder reads stays two words wide: the
+/// error path is rare, the success path is every message.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{codec}: {kind}")]
-pub struct DecodeError {
-    /// The codec that refused the input.
-    pub codec: CodecId,
-    /// What is wrong, and where.
-    pub kind: DecodeErrorKind,
-}
+#[error("{}: {}", .0.0, .0.1)]
+pub struct DecodeError(Box<(CodecId, DecodeErrorKind)>);
 
 impl DecodeError {
+    #[cold]
     pub(crate) fn new(codec: CodecId, kind: DecodeErrorKind) -> Self {
-        Self { codec, kind }
+        Self(Box::new((codec, kind)))
+    }
+
+    /// The codec that refused the input.
+    pub fn codec(&self) -> CodecId {
+        self.0.0
+    }
+
+    /// What is wrong, and where.
+    pub fn kind(&self) -> &DecodeErrorKind {
+        &self.0.1
     }
 }
 

@@ -109,7 +109,7 @@ fn bytes_after_the_message_are_refused() {
             bytes.push(0);
             let error = codec.decode(&bytes).unwrap_err();
             assert_eq!(
-                error.kind,
+                *error.kind(),
                 DecodeErrorKind::TrailingBytes { extra: 1 },
                 "{} {}",
                 codec.id(),
@@ -120,7 +120,7 @@ fn bytes_after_the_message_are_refused() {
         json.extend_from_slice(b" {}");
         let error = Json.decode(&json).unwrap_err();
         assert!(
-            matches!(error.kind, DecodeErrorKind::Syntax { .. }),
+            matches!(error.kind(), DecodeErrorKind::Syntax { .. }),
             "{error}"
         );
         // Whitespace after a JSON message is not a byte of another message.
@@ -138,7 +138,7 @@ fn uper_refuses_nonzero_padding() {
     assert_eq!(CAM_MINIMAL_BITS, 126);
     *bytes.last_mut().unwrap() |= 1;
     assert_eq!(
-        Uper.decode(&bytes).unwrap_err().kind,
+        *Uper.decode(&bytes).unwrap_err().kind(),
         DecodeErrorKind::NonZeroPadding
     );
 }
@@ -151,7 +151,7 @@ fn uper_refuses_out_of_range_values_naming_the_field_and_bit() {
     set(&mut all, CAM_X_AT, 25, 20_000_001);
     let error = Uper.decode(&to_bytes(&all)).unwrap_err();
     assert_eq!(
-        error.kind,
+        *error.kind(),
         DecodeErrorKind::OutOfRange {
             field: "cam.current_position.x".into(),
             value: 10_000_001,
@@ -175,7 +175,7 @@ fn uper_refuses_out_of_range_values_naming_the_field_and_bit() {
     set(&mut all, heading_at, 12, 4095);
     let error = Uper.decode(&to_bytes(&all)).unwrap_err();
     assert!(
-        matches!(&error.kind, DecodeErrorKind::OutOfRange { field, value: 4095, .. } if field == "cam.motion.heading"),
+        matches!(&error.kind(), DecodeErrorKind::OutOfRange { field, value: 4095, .. } if field == "cam.motion.heading"),
         "{error}"
     );
 }
@@ -187,7 +187,7 @@ fn uper_refuses_unknown_values_of_closed_enumerations() {
     set(&mut all, DENM_MESSAGE_TYPE_AT, 2, 3);
     let error = Uper.decode(&to_bytes(&all)).unwrap_err();
     assert_eq!(
-        error.kind,
+        *error.kind(),
         DecodeErrorKind::UnknownEnumValue {
             field: "denm.message_type".into(),
             value: 3,
@@ -203,7 +203,7 @@ fn uper_refuses_a_termination_that_contradicts_the_message_type() {
     set(&mut all, DENM_MESSAGE_TYPE_AT, 2, 2); // terminate, but no termination
     let error = Uper.decode(&to_bytes(&all)).unwrap_err();
     assert_eq!(
-        error.kind,
+        *error.kind(),
         DecodeErrorKind::Inconsistent {
             field: "denm.management_container.termination".into(),
             reason: "a terminate DENM must say its termination",
@@ -214,7 +214,7 @@ fn uper_refuses_a_termination_that_contradicts_the_message_type() {
     set(&mut all, DENM_MESSAGE_TYPE_AT, 2, 1); // update, with a termination
     let error = Uper.decode(&to_bytes(&all)).unwrap_err();
     assert!(
-        matches!(error.kind, DecodeErrorKind::Inconsistent { .. }),
+        matches!(error.kind(), DecodeErrorKind::Inconsistent { .. }),
         "{error}"
     );
 }
@@ -226,7 +226,7 @@ fn uper_refuses_more_objects_than_the_size_constraint() {
     set(&mut all, CPM_COUNT_AT, 8, 200);
     let error = Uper.decode(&to_bytes(&all)).unwrap_err();
     assert_eq!(
-        error.kind,
+        *error.kind(),
         DecodeErrorKind::LengthTooLarge {
             field: "cpm.perceived_objects.count".into(),
             length: 200,
@@ -238,7 +238,7 @@ fn uper_refuses_more_objects_than_the_size_constraint() {
     set(&mut all, CPM_COUNT_AT, 8, 128);
     let error = Uper.decode(&to_bytes(&all)).unwrap_err();
     assert!(
-        matches!(error.kind, DecodeErrorKind::Truncated { .. }),
+        matches!(error.kind(), DecodeErrorKind::Truncated { .. }),
         "{error}"
     );
 }
@@ -285,7 +285,7 @@ fn uper_refuses_lengths_beyond_the_input_and_fragmented_lengths() {
     let error = Uper.decode(&bytes).unwrap_err();
     assert!(
         matches!(
-            error.kind,
+            error.kind(),
             DecodeErrorKind::LengthBeyondInput {
                 length: 100,
                 available: 0,
@@ -302,7 +302,7 @@ fn uper_refuses_lengths_beyond_the_input_and_fragmented_lengths() {
     let error = Uper.decode(&bytes).unwrap_err();
     assert!(
         matches!(
-            error.kind,
+            error.kind(),
             DecodeErrorKind::LengthTooLarge { length: 65_536, .. }
         ),
         "{error}"
@@ -310,7 +310,7 @@ fn uper_refuses_lengths_beyond_the_input_and_fragmented_lengths() {
     let bytes = cam_with_additions(|bits| push(bits, 7, 0b100_0000)); // more than 64 additions
     let error = Uper.decode(&bytes).unwrap_err();
     assert!(
-        matches!(error.kind, DecodeErrorKind::LengthTooLarge { .. }),
+        matches!(error.kind(), DecodeErrorKind::LengthTooLarge { .. }),
         "{error}"
     );
 }
@@ -322,18 +322,18 @@ fn every_codec_refuses_other_versions_unknown_ids_and_the_wrong_kind() {
         let mut bytes = bytes_of(&v, codec.id());
         bytes[0] = 2;
         assert_eq!(
-            codec.decode(&bytes).unwrap_err().kind,
+            *codec.decode(&bytes).unwrap_err().kind(),
             DecodeErrorKind::UnsupportedVersion { found: 2 }
         );
         bytes[0] = 1;
         bytes[1] = 9;
         assert_eq!(
-            codec.decode(&bytes).unwrap_err().kind,
+            *codec.decode(&bytes).unwrap_err().kind(),
             DecodeErrorKind::UnknownMessageId { found: 9 }
         );
         bytes[1] = 0;
         assert_eq!(
-            codec.decode(&bytes).unwrap_err().kind,
+            *codec.decode(&bytes).unwrap_err().kind(),
             DecodeErrorKind::UnknownMessageId { found: 0 }
         );
     }
@@ -343,7 +343,7 @@ fn every_codec_refuses_other_versions_unknown_ids_and_the_wrong_kind() {
             .decode_expecting(&bytes, MessageKind::AckMcm)
             .unwrap_err();
         assert_eq!(
-            error.kind,
+            *error.kind(),
             DecodeErrorKind::MessageIdMismatch {
                 expected: MessageKind::AckMcm,
                 found: MessageKind::Mcm
@@ -366,7 +366,7 @@ fn bincode_refuses_a_huge_length_prefix_before_allocating() {
     bytes.push(0xfd); // varint: a u64 follows
     bytes.extend_from_slice(&u64::MAX.to_le_bytes());
     let error = Bincode.decode(&bytes).unwrap_err();
-    let refused_by_count = match &error.kind {
+    let refused_by_count = match &error.kind() {
         DecodeErrorKind::Invalid { reason, .. } => reason.contains("at most 128"),
         _ => false,
     };
@@ -386,7 +386,7 @@ fn bincode_refuses_unknown_variants_out_of_range_values_and_bad_booleans() {
     bytes[3] = 7;
     let error = Bincode.decode(&bytes).unwrap_err();
     assert_eq!(
-        error.kind,
+        *error.kind(),
         DecodeErrorKind::Invalid {
             field: "denm[1]".into(),
             reason: "invalid value: integer `7`, expected variant index 0 <= i < 3".into(),
@@ -400,7 +400,7 @@ fn bincode_refuses_unknown_variants_out_of_range_values_and_bad_booleans() {
     bytes.extend_from_slice(&20_000_002u32.to_le_bytes()); // zigzag of 10 000 001
     bytes.extend_from_slice(&v.bincode[6..]);
     let error = Bincode.decode(&bytes).unwrap_err();
-    match &error.kind {
+    match &error.kind() {
         DecodeErrorKind::Invalid { field, reason } => {
             assert!(field.starts_with("cam[3]"), "{error}");
             assert!(reason.contains("Coordinate 10000001 is outside"), "{error}");
@@ -415,7 +415,7 @@ fn bincode_refuses_unknown_variants_out_of_range_values_and_bad_booleans() {
     bytes[response_at] = 2;
     let error = Bincode.decode(&bytes).unwrap_err();
     assert!(
-        matches!(error.kind, DecodeErrorKind::Invalid { .. }),
+        matches!(error.kind(), DecodeErrorKind::Invalid { .. }),
         "{error}"
     );
 }
@@ -488,7 +488,7 @@ fn json_errors_name_the_field() {
     ];
     for (input, field, reason) in cases {
         let error = Json.decode(&input).unwrap_err();
-        match &error.kind {
+        match &error.kind() {
             DecodeErrorKind::Invalid {
                 field: f,
                 reason: r,
@@ -504,12 +504,12 @@ fn json_errors_name_the_field() {
         .decode(denm.replace("\"trigger\"", "\"explode\"").as_bytes())
         .unwrap_err();
     assert!(
-        matches!(&error.kind, DecodeErrorKind::Invalid { field, reason } if field == "denm.message_type" && reason.contains("explode")),
+        matches!(&error.kind(), DecodeErrorKind::Invalid { field, reason } if field == "denm.message_type" && reason.contains("explode")),
         "{error}"
     );
     let error = Json.decode(br#"{"type":"cam","#).unwrap_err();
     assert!(
-        matches!(error.kind, DecodeErrorKind::Syntax { line: 1, .. }),
+        matches!(error.kind(), DecodeErrorKind::Syntax { line: 1, .. }),
         "{error}"
     );
 }

@@ -29,6 +29,7 @@ impl<'a> BitWriter<'a> {
     }
 
     /// Writes the low `count` bits of `value`.
+    #[inline]
     pub(crate) fn bits(&mut self, value: u64, count: u32) {
         debug_assert!(
             count == 64 || value >> count == 0,
@@ -52,11 +53,13 @@ impl<'a> BitWriter<'a> {
         self.acc &= (1 << self.pending) - 1;
     }
 
+    #[inline]
     pub(crate) fn bool(&mut self, value: bool) {
         self.bits(u64::from(value), 1);
     }
 
     /// A constrained whole number: the offset from the type's minimum, in minimal bits.
+    #[inline]
     pub(crate) fn bounded<T: Bounded>(&mut self, value: T) {
         let bits = const { range_bits(T::MIN, T::MAX) };
         // The model keeps value in MIN..=MAX, so the offset is non-negative and fits.
@@ -125,6 +128,7 @@ impl<'a> BitReader<'a> {
     }
 
     /// Reads `count` bits (at most 64) as an unsigned number.
+    #[inline]
     pub(crate) fn bits(&mut self, count: u32, name: &'static str) -> Result<u64, DecodeError> {
         if count > 56 {
             let high = self.bits(count - 32, name)?;
@@ -142,21 +146,30 @@ impl<'a> BitReader<'a> {
             }));
         }
         let first = self.pos / 8;
-        let mut word = [0u8; 8];
-        let available = &self.data[first..self.data.len().min(first + 8)];
-        word[..available.len()].copy_from_slice(available);
-        let word = u64::from_be_bytes(word);
+        let word = match self.data.get(first..first + 8) {
+            // One unaligned load where eight bytes remain; copying a shorter tail is the
+            // slow path of the last bytes only.
+            Some(eight) => u64::from_be_bytes(eight.try_into().unwrap_or([0; 8])),
+            None => {
+                let mut word = [0u8; 8];
+                let tail = &self.data[first..];
+                word[..tail.len()].copy_from_slice(tail);
+                u64::from_be_bytes(word)
+            }
+        };
         // count <= 56 and the offset in the first byte <= 7, so the bits sit in one word.
         let value = (word << (self.pos % 8)) >> (64 - count);
         self.pos = end;
         Ok(value)
     }
 
+    #[inline]
     pub(crate) fn bool(&mut self, name: &'static str) -> Result<bool, DecodeError> {
         Ok(self.bits(1, name)? == 1)
     }
 
     /// A constrained whole number of type `T`, range-checked.
+    #[inline]
     pub(crate) fn bounded<T: Bounded>(&mut self, name: &'static str) -> Result<T, DecodeError> {
         let bits = const { range_bits(T::MIN, T::MAX) };
         let at_bit = self.pos;
@@ -321,13 +334,13 @@ mod tests {
         let mut reader = BitReader::new(&[0b1010_0001]);
         reader.bits(4, "f").unwrap();
         assert_eq!(
-            reader.finish().unwrap_err().kind,
+            *reader.finish().unwrap_err().kind(),
             DecodeErrorKind::NonZeroPadding
         );
         let mut reader = BitReader::new(&[0xff, 0]);
         reader.bits(8, "f").unwrap();
         assert_eq!(
-            reader.finish().unwrap_err().kind,
+            *reader.finish().unwrap_err().kind(),
             DecodeErrorKind::TrailingBytes { extra: 1 }
         );
     }

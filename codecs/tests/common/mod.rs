@@ -92,7 +92,7 @@ fn maneuver() -> impl Strategy<Value = ManeuverContainer> {
     })
 }
 
-fn cam() -> impl Strategy<Value = Cam> {
+pub fn cam() -> impl Strategy<Value = Cam> {
     let motion = (field(), field(), field(), field()).prop_map(
         |(heading, speed, yaw_rate, longitudinal_acceleration)| Motion {
             heading,
