@@ -15,6 +15,7 @@ use ::bincode::error::DecodeError as BincodeError;
 use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind, PROTOCOL_VERSION};
 use serde::de::{Deserialize, DeserializeSeed, Deserializer};
 
+use crate::codec::{check_expected, check_size};
 use crate::error::field_path;
 use crate::{Codec, CodecId, DecodeError, DecodeErrorKind};
 
@@ -55,16 +56,12 @@ impl Codec for Bincode {
         written.expect("bincode encoding of a coop message into a Vec");
     }
 
-    fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
-        decode(bytes, None)
-    }
-
-    fn decode_expecting(
+    fn decode_message(
         &self,
         bytes: &[u8],
-        expected: MessageKind,
+        expected: Option<MessageKind>,
     ) -> Result<Message, DecodeError> {
-        decode(bytes, Some(expected))
+        decode(bytes, expected)
     }
 }
 
@@ -73,12 +70,7 @@ fn error(kind: DecodeErrorKind) -> DecodeError {
 }
 
 fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
-    if bytes.len() > MAX_INPUT {
-        return Err(error(DecodeErrorKind::TooLarge {
-            size: bytes.len(),
-            limit: MAX_INPUT,
-        }));
-    }
+    check_size(CodecId::Bincode, bytes, MAX_INPUT)?;
     let [version, id, body @ ..] = bytes else {
         return Err(error(DecodeErrorKind::Truncated {
             field: "header".into(),
@@ -92,12 +84,7 @@ fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, Decode
     }
     let kind =
         MessageKind::from_id(*id).ok_or(error(DecodeErrorKind::UnknownMessageId { found: *id }))?;
-    if let Some(expected) = expected.filter(|&expected| expected != kind) {
-        return Err(error(DecodeErrorKind::MessageIdMismatch {
-            expected,
-            found: kind,
-        }));
-    }
+    check_expected(CodecId::Bincode, expected, kind)?;
     match kind {
         MessageKind::Cam => body_of::<Cam>(kind, body).map(Message::Cam),
         MessageKind::Denm => body_of::<Denm>(kind, body).map(Message::Denm),

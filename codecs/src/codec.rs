@@ -16,17 +16,30 @@ pub trait Codec: Send + Sync {
     /// Appends the encoding of `message` to `out`.
     fn encode_into(&self, message: &Message, out: &mut Vec<u8>);
 
-    /// Decodes one whole message.
+    /// Decodes one whole message; with `expected`, a message of another kind is refused
+    /// (before its body is decoded, where the codec can tell the kind from a header).
     ///
     /// # Errors
-    /// [`DecodeError`] for anything but exactly one valid message.
-    fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError>;
+    /// [`DecodeError`] for anything but exactly one valid message of the expected kind.
+    fn decode_message(
+        &self,
+        bytes: &[u8],
+        expected: Option<MessageKind>,
+    ) -> Result<Message, DecodeError>;
 
     /// The encoding of `message`.
     fn encode(&self, message: &Message) -> Vec<u8> {
         let mut out = Vec::with_capacity(64);
         self.encode_into(message, &mut out);
         out
+    }
+
+    /// Decodes one whole message of any kind.
+    ///
+    /// # Errors
+    /// [`DecodeError`] for anything but exactly one valid message.
+    fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
+        self.decode_message(bytes, None)
     }
 
     /// Decodes one whole message that must be of kind `expected` (for instance the kind
@@ -40,19 +53,37 @@ pub trait Codec: Send + Sync {
         bytes: &[u8],
         expected: MessageKind,
     ) -> Result<Message, DecodeError> {
-        let message = self.decode(bytes)?;
-        if message.kind() == expected {
-            Ok(message)
-        } else {
-            Err(DecodeError::new(
-                self.id(),
-                DecodeErrorKind::MessageIdMismatch {
-                    expected,
-                    found: message.kind(),
-                },
-            ))
-        }
+        self.decode_message(bytes, Some(expected))
     }
+}
+
+/// Refuses a message of kind `found` where `expected` was asked for.
+pub(crate) fn check_expected(
+    codec: CodecId,
+    expected: Option<MessageKind>,
+    found: MessageKind,
+) -> Result<(), DecodeError> {
+    match expected {
+        Some(expected) if expected != found => Err(DecodeError::new(
+            codec,
+            DecodeErrorKind::MessageIdMismatch { expected, found },
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Refuses input larger than `limit` bytes before reading any of it.
+pub(crate) fn check_size(codec: CodecId, bytes: &[u8], limit: usize) -> Result<(), DecodeError> {
+    if bytes.len() > limit {
+        return Err(DecodeError::new(
+            codec,
+            DecodeErrorKind::TooLarge {
+                size: bytes.len(),
+                limit,
+            },
+        ));
+    }
+    Ok(())
 }
 
 /// Decodes one whole message of type `T`.

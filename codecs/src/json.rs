@@ -12,6 +12,7 @@ use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
+use crate::codec::{check_expected, check_size};
 use crate::error::field_path;
 use crate::{Codec, CodecId, DecodeError, DecodeErrorKind};
 
@@ -37,16 +38,12 @@ impl Codec for Json {
         serde_json::to_writer(out, message).expect("JSON encoding of a coop message into a Vec");
     }
 
-    fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
-        decode(bytes, None)
-    }
-
-    fn decode_expecting(
+    fn decode_message(
         &self,
         bytes: &[u8],
-        expected: MessageKind,
+        expected: Option<MessageKind>,
     ) -> Result<Message, DecodeError> {
-        decode(bytes, Some(expected))
+        decode(bytes, expected)
     }
 }
 
@@ -62,12 +59,7 @@ fn invalid(field: &str, reason: impl Into<String>) -> DecodeError {
 }
 
 fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
-    if bytes.len() > MAX_INPUT {
-        return Err(error(DecodeErrorKind::TooLarge {
-            size: bytes.len(),
-            limit: MAX_INPUT,
-        }));
-    }
+    check_size(CodecId::Json, bytes, MAX_INPUT)?;
     // Two steps, so that errors inside the message name their field: serde's tagged
     // enums buffer their content and lose the path.
     let value: Value = serde_json::from_slice(bytes).map_err(|cause| {
@@ -86,12 +78,7 @@ fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, Decode
         Some(_) => return Err(invalid("type", "the type is a string")),
         None => return Err(invalid("type", "missing: a message names its \"type\"")),
     };
-    if let Some(expected) = expected.filter(|&expected| expected != kind) {
-        return Err(error(DecodeErrorKind::MessageIdMismatch {
-            expected,
-            found: kind,
-        }));
-    }
+    check_expected(CodecId::Json, expected, kind)?;
     let body = Value::Object(fields);
     match kind {
         MessageKind::Cam => body_of::<Cam>(kind, body).map(Message::Cam),

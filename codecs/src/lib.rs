@@ -45,7 +45,7 @@ mod error;
 #[cfg(feature = "json")]
 mod json;
 #[cfg(feature = "uper")]
-pub mod uper;
+mod uper;
 
 #[cfg(feature = "bincode")]
 pub use crate::bincode::Bincode;

@@ -3,7 +3,7 @@
 
 mod common;
 
-use coop_codecs::{Bincode, Codec, Json, Uper, uper};
+use coop_codecs::{Bincode, Codec, Json, Uper};
 
 #[test]
 fn there_are_at_least_three_vectors_per_message_type() {
@@ -25,7 +25,7 @@ fn uper_encodes_every_vector_to_the_asn1tools_bytes_and_decodes_them_back() {
             v.file,
             v.name
         );
-        assert_eq!(uper::peek_kind(&v.uper), Ok(v.message.kind()));
+        assert_eq!(Uper::peek_kind(&v.uper), Ok(v.message.kind()));
     }
 }
 

@@ -26,10 +26,7 @@ use coop::{AckMcm, Cam, Cpm, Denm, Mcm, Message, RangeError};
 use super::CliError;
 
 pub(super) fn run(mut out: impl Write) -> Result<(), CliError> {
-    let messages = scene().map_err(|error| CliError::Input {
-        line: 0,
-        reason: error.to_string(),
-    })?;
+    let messages = scene()?;
     writeln!(
         out,
         "coop demo: robot 2 meets an obstacle while robots 2 and 3 negotiate intersection 1"

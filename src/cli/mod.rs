@@ -36,6 +36,12 @@ enum CliError {
     /// A line of input is not a valid message.
     #[error("line {line}: {reason}")]
     Input { line: usize, reason: String },
+    /// This build leaves the codec out (a cargo feature).
+    #[error("this build of coop has no {0} codec")]
+    NoCodec(CodecId),
+    /// The demo's scene does not fit the wire ranges.
+    #[error("the demo scene: {0}")]
+    Scene(#[from] coop::RangeError),
     /// Reading stdin or writing stdout failed.
     #[error("{0}")]
     Io(#[from] io::Error),
@@ -63,8 +69,5 @@ pub(crate) fn main() -> ExitCode {
 }
 
 fn codec_of(id: CodecId) -> Result<&'static dyn coop::codec::Codec, CliError> {
-    id.codec().ok_or_else(|| CliError::Input {
-        line: 0,
-        reason: format!("this build of coop has no {id} codec"),
-    })
+    id.codec().ok_or(CliError::NoCodec(id))
 }

@@ -17,12 +17,23 @@ mod mcm;
 use coop_core::ids::StationId;
 use coop_core::message::{Message, MessageKind, PROTOCOL_VERSION};
 
+use crate::codec::check_expected;
 use crate::{Codec, CodecId, DecodeError, DecodeErrorKind};
 use bits::{BitReader, BitWriter};
 
 /// The UPER codec.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Uper;
+
+impl Uper {
+    /// The kind of a UPER-encoded message, read from its header without decoding the rest.
+    ///
+    /// # Errors
+    /// When the header is truncated, of another protocol version, or names no known message.
+    pub fn peek_kind(bytes: &[u8]) -> Result<MessageKind, DecodeError> {
+        read_kind(&mut BitReader::new(bytes))
+    }
+}
 
 impl Codec for Uper {
     fn id(&self) -> CodecId {
@@ -46,26 +57,13 @@ impl Codec for Uper {
         w.finish();
     }
 
-    fn decode(&self, bytes: &[u8]) -> Result<Message, DecodeError> {
-        decode(bytes, None)
-    }
-
-    fn decode_expecting(
+    fn decode_message(
         &self,
         bytes: &[u8],
-        expected: MessageKind,
+        expected: Option<MessageKind>,
     ) -> Result<Message, DecodeError> {
-        decode(bytes, Some(expected))
+        decode(bytes, expected)
     }
-}
-
-/// The kind of a UPER-encoded message, read from its header without decoding the rest.
-///
-/// # Errors
-/// When the header is truncated, of another protocol version, or names no known message.
-pub fn peek_kind(bytes: &[u8]) -> Result<MessageKind, DecodeError> {
-    let mut r = BitReader::new(bytes);
-    read_kind(&mut r)
 }
 
 fn read_kind(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError> {
@@ -85,12 +83,7 @@ fn read_kind(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError> {
 fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
     let mut r = BitReader::new(bytes);
     let kind = read_kind(&mut r)?;
-    if let Some(expected) = expected.filter(|&expected| expected != kind) {
-        return Err(r.error(DecodeErrorKind::MessageIdMismatch {
-            expected,
-            found: kind,
-        }));
-    }
+    check_expected(CodecId::Uper, expected, kind)?;
     r.enter("header");
     let station_id: StationId = r.bounded("station_id")?;
     r.leave();
