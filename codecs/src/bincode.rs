@@ -82,8 +82,8 @@ fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, Decode
             found: *version,
         }));
     }
-    let kind =
-        MessageKind::from_id(*id).ok_or(error(DecodeErrorKind::UnknownMessageId { found: *id }))?;
+    let kind = MessageKind::from_id(*id)
+        .ok_or_else(|| error(DecodeErrorKind::UnknownMessageId { found: *id }))?;
     check_expected(CodecId::Bincode, expected, kind)?;
     match kind {
         MessageKind::Cam => body_of::<Cam>(kind, body).map(Message::Cam),
