@@ -58,6 +58,7 @@ pub trait Codec: Send + Sync {
 }
 
 /// Refuses a message of kind `found` where `expected` was asked for.
+#[cfg(any(feature = "uper", feature = "bincode", feature = "json"))]
 pub(crate) fn check_expected(
     codec: CodecId,
     expected: Option<MessageKind>,
@@ -73,6 +74,7 @@ pub(crate) fn check_expected(
 }
 
 /// Refuses input larger than `limit` bytes before reading any of it.
+#[cfg(any(feature = "bincode", feature = "json"))]
 pub(crate) fn check_size(codec: CodecId, bytes: &[u8], limit: usize) -> Result<(), DecodeError> {
     if bytes.len() > limit {
         return Err(DecodeError::new(
