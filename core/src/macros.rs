@@ -1,6 +1,28 @@
 //! Declarative macros for the many small newtypes of the model. Each one is a field of the
 //! ASN.1 module; the macro keeps their range, conversions and serde form in one place.
 
+/// `Bounded` for a newtype over an integer: the wire value is the integer, checked
+/// against `MIN..=MAX` on the way in.
+macro_rules! impl_bounded {
+    ($name:ident($raw:ty) in $min:expr, $max:expr, $asn:expr, from $make:expr) => {
+        impl $crate::Bounded for $name {
+            const NAME: &'static str = $asn;
+            const MIN: i64 = $min;
+            const MAX: i64 = $max;
+
+            fn to_wire(self) -> i64 {
+                i64::from(<$raw>::from(self))
+            }
+
+            fn from_wire(value: i64) -> Result<Self, $crate::RangeError> {
+                // The cast cannot truncate: `check` kept the value inside MIN..=MAX, which
+                // lies inside the range of the integer type.
+                $crate::RangeError::check::<Self>(value).map(|v| $make(v as $raw))
+            }
+        }
+    };
+}
+
 /// An integer newtype whose wire range is the whole range of its Rust integer type.
 macro_rules! whole_range_integer {
     ($(#[$meta:meta])* $name:ident($raw:ty) = $asn:literal) => {
@@ -13,20 +35,8 @@ macro_rules! whole_range_integer {
         )]
         pub struct $name(pub $raw);
 
-        impl $crate::Bounded for $name {
-            const NAME: &'static str = $asn;
-            const MIN: i64 = <$raw>::MIN as i64;
-            const MAX: i64 = <$raw>::MAX as i64;
+        $crate::macros::impl_bounded!($name($raw) in <$raw>::MIN as i64, <$raw>::MAX as i64, $asn, from Self);
 
-            fn to_wire(self) -> i64 {
-                i64::from(self.0)
-            }
-
-            fn from_wire(value: i64) -> Result<Self, $crate::RangeError> {
-                // The cast cannot truncate: `check` kept the value inside the type's range.
-                $crate::RangeError::check::<Self>(value).map(|v| Self(v as $raw))
-            }
-        }
 
         impl From<$raw> for $name {
             fn from(value: $raw) -> Self {
@@ -111,20 +121,13 @@ macro_rules! scaled_quantity {
             }
         }
 
-        impl $crate::Bounded for $name {
-            const NAME: &'static str = $asn;
-            const MIN: i64 = $min;
-            const MAX: i64 = $max;
-
-            fn to_wire(self) -> i64 {
-                i64::from(self.0)
-            }
-
-            fn from_wire(value: i64) -> Result<Self, $crate::RangeError> {
-                // The cast cannot truncate: `check` kept the value inside MIN..=MAX.
-                $crate::RangeError::check::<Self>(value).map(|v| Self(v as $raw))
+        impl From<$name> for $raw {
+            fn from(value: $name) -> Self {
+                value.0
             }
         }
+
+        $crate::macros::impl_bounded!($name($raw) in $min, $max, $asn, from Self);
 
         #[cfg(feature = "serde")]
         impl serde::Serialize for $name {
@@ -242,20 +245,7 @@ macro_rules! code_list {
             }
         }
 
-        impl $crate::Bounded for $name {
-            const NAME: &'static str = $asn;
-            const MIN: i64 = 0;
-            const MAX: i64 = 255;
-
-            fn to_wire(self) -> i64 {
-                i64::from(self.code())
-            }
-
-            fn from_wire(value: i64) -> Result<Self, $crate::RangeError> {
-                // The cast cannot truncate: `check` kept the value inside 0..=255.
-                $crate::RangeError::check::<Self>(value).map(|v| Self::from_code(v as u8))
-            }
-        }
+        $crate::macros::impl_bounded!($name(u8) in 0, 255, $asn, from Self::from_code);
 
         #[cfg(feature = "serde")]
         impl serde::Serialize for $name {
@@ -276,4 +266,4 @@ macro_rules! code_list {
     };
 }
 
-pub(crate) use {code_list, scaled_quantity, whole_range_integer};
+pub(crate) use {code_list, impl_bounded, scaled_quantity, whole_range_integer};

@@ -117,20 +117,13 @@ impl Heading {
     }
 }
 
-impl Bounded for Heading {
-    const NAME: &'static str = "Heading";
-    const MIN: i64 = 0;
-    const MAX: i64 = 3599;
-
-    fn to_wire(self) -> i64 {
-        i64::from(self.0)
-    }
-
-    fn from_wire(value: i64) -> Result<Self, RangeError> {
-        // The cast cannot truncate: `check` kept the value inside 0..=3599.
-        RangeError::check::<Self>(value).map(|v| Self(v as u16))
+impl From<Heading> for u16 {
+    fn from(value: Heading) -> Self {
+        value.0
     }
 }
+
+crate::macros::impl_bounded!(Heading(u16) in 0, 3599, "Heading", from Self);
 
 #[cfg(feature = "serde")]
 impl serde::Serialize for Heading {
@@ -211,20 +204,13 @@ impl InformationQuality {
     }
 }
 
-impl Bounded for InformationQuality {
-    const NAME: &'static str = "InformationQuality";
-    const MIN: i64 = 0;
-    const MAX: i64 = 7;
-
-    fn to_wire(self) -> i64 {
-        i64::from(self.0)
-    }
-
-    fn from_wire(value: i64) -> Result<Self, RangeError> {
-        // The cast cannot truncate: `check` kept the value inside 0..=7.
-        RangeError::check::<Self>(value).map(|v| Self(v as u8))
+impl From<InformationQuality> for u8 {
+    fn from(value: InformationQuality) -> Self {
+        value.0
     }
 }
+
+crate::macros::impl_bounded!(InformationQuality(u8) in 0, 7, "InformationQuality", from Self);
 
 #[cfg(feature = "serde")]
 impl serde::Serialize for InformationQuality {
