@@ -10,6 +10,7 @@
 //! - [`ids`]: station, intersection, request and track ids.
 //! - [`codes`]: the paper's code lists (station type, cause code, ...), each open to values
 //!   a newer sender may add.
+//! - [`keys`]: the key expressions messages travel on, built and parsed as types.
 //! - [`Bounded`]: the wire range of every integer field, which the codecs encode generically.
 //!
 //! # Why the model stores wire integers
@@ -26,6 +27,7 @@
 mod bounded;
 pub mod codes;
 pub mod ids;
+pub mod keys;
 mod macros;
 pub mod message;
 pub mod position;

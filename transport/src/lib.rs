@@ -1,65 +1,137 @@
 //! How the bytes of coop messages travel between stations.
 //!
-//! This crate knows key expressions and bytes, never codecs. For now it holds the quality
-//! of service each kind of message needs, which every backend maps onto its own mechanism;
-//! the backends themselves (an in-memory bus with network emulation, Zenoh peers) come with
-//! the station runtime.
+//! This crate knows key expressions and bytes, never codecs: a [`Transport`] publishes a
+//! payload on a key with a content type (the codec's) and a [`QosClass`], delivers what
+//! matches a subscriber's key expression to a callback, and carries presence as liveliness
+//! tokens. Two backends:
+//! - [`memory`]: an in-process bus with a seeded network emulator (latency, jitter, random
+//!   and bursty loss, duplication, reordering, partitions), deterministic under a virtual
+//!   clock, for simulators and tests;
+//! - `zenoh` (feature `zenoh`, on by default): Zenoh peers on a LAN, clients of routers.
+//!
+//! Handlers are plain callbacks, called on the backend's own threads with borrowed data,
+//! so a backend adds no copy and no queue: whoever wants a queue (the station runtime)
+//! puts one behind the callback.
 
 #![forbid(unsafe_code)]
 
-use coop_core::message::MessageKind;
+pub mod keyexpr;
+pub mod memory;
+mod qos;
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
 
-/// How a kind of message must be carried (DESIGN §4).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum QosClass {
-    /// MCM and ACK_MCM: who may enter an intersection. Highest priority, sent at once;
-    /// the protocol retransmits and acknowledges itself rather than block the transport.
-    Negotiation,
-    /// DENM: alerts. High priority, sent at once.
-    Alert,
-    /// CAM and CPM: state that the next message replaces. May be dropped under load.
-    Awareness,
+use std::any::Any;
+use std::sync::Arc;
+use std::time::Duration;
+
+pub use qos::QosClass;
+
+/// One message as a subscriber receives it; borrowed for the handler's call.
+#[derive(Debug, Clone, Copy)]
+pub struct Delivery<'a> {
+    /// The key it was published on.
+    pub key: &'a str,
+    /// Its bytes.
+    pub payload: &'a [u8],
+    /// The content type it was published with (for coop, the codec's).
+    pub encoding: &'a str,
+    /// When it arrived, on the transport's clock: since the Unix epoch for Zenoh, the bus
+    /// clock for the memory backend.
+    pub received_at: Duration,
 }
 
-impl QosClass {
-    /// The class of a kind of message.
-    pub const fn of(kind: MessageKind) -> Self {
-        match kind {
-            MessageKind::Mcm | MessageKind::AckMcm => Self::Negotiation,
-            MessageKind::Denm => Self::Alert,
-            MessageKind::Cam | MessageKind::Cpm => Self::Awareness,
-        }
+/// A presence token seen appearing or disappearing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PresenceEvent<'a> {
+    /// The token's key.
+    pub key: &'a str,
+    /// Whether the token is now alive (declared) or gone (undeclared, or its owner lost).
+    pub alive: bool,
+}
+
+/// What a subscription calls for each message it receives.
+pub type Handler = Arc<dyn Fn(Delivery<'_>) + Send + Sync>;
+
+/// What a presence watch calls for each token that comes or goes.
+pub type PresenceHandler = Arc<dyn Fn(PresenceEvent<'_>) + Send + Sync>;
+
+/// Errors of a transport.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// The key or key expression is not valid for the backend.
+    #[error("invalid key expression {key:?}: {reason}")]
+    KeyExpr {
+        /// The key or key expression.
+        key: String,
+        /// Why it is refused.
+        reason: String,
+    },
+    /// The transport was closed.
+    #[error("the transport is closed")]
+    Closed,
+    /// The backend's configuration is refused.
+    #[error("configuration: {0}")]
+    Config(String),
+    /// The backend failed (Zenoh's own error, as text).
+    #[error("{backend}: {reason}")]
+    Backend {
+        /// Which backend.
+        backend: &'static str,
+        /// What it said.
+        reason: String,
+    },
+}
+
+/// Something declared on a transport that lasts until dropped: a subscription, a presence
+/// watch or a presence token. Dropping it undeclares it.
+#[must_use = "dropping a declaration undeclares it at once"]
+pub struct Declaration(#[allow(dead_code)] Box<dyn Any + Send + Sync>);
+
+impl Declaration {
+    /// Wraps a backend's guard, whose `Drop` undeclares.
+    pub fn new(guard: impl Any + Send + Sync) -> Self {
+        Self(Box::new(guard))
     }
 
-    /// Whether the transport may drop a message of this class rather than wait (the
-    /// latest value wins); messages of the other classes are never dropped for congestion.
-    pub const fn droppable(self) -> bool {
-        matches!(self, Self::Awareness)
-    }
+    /// Undeclares now (the same as dropping it).
+    pub fn undeclare(self) {}
+}
 
-    /// Whether a message is sent at once rather than batched with others.
-    pub const fn express(self) -> bool {
-        !self.droppable()
+impl std::fmt::Debug for Declaration {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Declaration")
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// Moves bytes between stations. Object safe: stations hold an `Arc<dyn Transport>`.
+pub trait Transport: Send + Sync {
+    /// Publishes `payload` on `key` (a key, not a pattern), tagged with `encoding`.
+    fn publish(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        encoding: &str,
+        qos: QosClass,
+    ) -> Result<(), TransportError>;
 
-    #[test]
-    fn safety_traffic_outranks_awareness_and_is_never_dropped() {
-        assert_eq!(QosClass::of(MessageKind::Mcm), QosClass::Negotiation);
-        assert_eq!(QosClass::of(MessageKind::AckMcm), QosClass::Negotiation);
-        assert_eq!(QosClass::of(MessageKind::Denm), QosClass::Alert);
-        assert!(QosClass::Negotiation < QosClass::Alert && QosClass::Alert < QosClass::Awareness);
-        for kind in MessageKind::ALL {
-            let class = QosClass::of(kind);
-            assert_eq!(
-                class.droppable(),
-                matches!(kind, MessageKind::Cam | MessageKind::Cpm)
-            );
-            assert_eq!(class.express(), !class.droppable());
-        }
-    }
+    /// Calls `handler` for every message published on a key that `key_expr` includes, this
+    /// transport's own messages included, until the declaration is dropped.
+    fn subscribe(&self, key_expr: &str, handler: Handler) -> Result<Declaration, TransportError>;
+
+    /// Announces this transport's presence on `key` until the token is dropped or the
+    /// transport is lost.
+    fn declare_presence(&self, key: &str) -> Result<Declaration, TransportError>;
+
+    /// Calls `handler` for every presence token under `key_expr` that is alive now, then for
+    /// each that comes or goes. A token may be reported more than once (Zenoh does so after
+    /// reconnections); handlers must treat events as idempotent.
+    fn watch_presence(
+        &self,
+        key_expr: &str,
+        handler: PresenceHandler,
+    ) -> Result<Declaration, TransportError>;
+
+    /// The current time on this transport's clock (see [`Delivery::received_at`]).
+    fn now(&self) -> Duration;
 }

@@ -1,0 +1,731 @@
+//! An in-process bus: many endpoints (stations) in one program, joined by emulated links.
+//!
+//! Each message a subscriber's key expression includes is handed to the [`Netem`] of the
+//! link from the publisher's endpoint to the subscriber's, which decides whether it
+//! arrives, how many times and when. An endpoint receives its own messages at once, as a
+//! Zenoh session does. Presence tokens are seen by every endpoint on the same side of a
+//! partition, without delay.
+//!
+//! Two clocks:
+//! - **virtual** ([`MemoryBus::new`]): time moves only by [`MemoryBus::advance_to`], which
+//!   delivers every message due by then, in order of arrival time (ties in order of
+//!   sending). Same seed, same calls: same deliveries, bit for bit. Handlers may publish; a
+//!   message published by a handler leaves at the time of the delivery that caused it.
+//! - **wall** ([`MemoryBus::realtime`]): a thread of the bus delivers each message when its
+//!   time comes, so the bus works under any runtime (tokio included) like a network.
+//!
+//! Handlers run on the thread that delivers (the caller of `advance_to`, or the bus's
+//! thread), never with the bus locked.
+
+mod netem;
+
+use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
+use std::time::{Duration, Instant, SystemTime};
+
+use netem::{LinkState, SplitMix64};
+pub use netem::{Loss, Netem, NetemError};
+
+use crate::keyexpr::{includes, validate_expr, validate_key};
+use crate::{
+    Declaration, Delivery, Handler, PresenceEvent, PresenceHandler, QosClass, Transport,
+    TransportError,
+};
+
+/// An endpoint of the bus (one station, one session).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct EndpointId(pub u32);
+
+/// Counts of what the bus did, since it was made.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BusStats {
+    /// Messages published.
+    pub published: u64,
+    /// Message copies that reached an endpoint with a matching subscription.
+    pub delivered: u64,
+    /// Messages a link lost (counted once per receiving endpoint).
+    pub lost: u64,
+    /// Extra copies a link made.
+    pub duplicated: u64,
+    /// Messages not delivered because a partition lay between the two endpoints.
+    pub partitioned: u64,
+}
+
+/// The bus. Cheap to clone; every clone is the same bus.
+#[derive(Clone)]
+pub struct MemoryBus {
+    handle: Arc<Handle>,
+}
+
+/// Stops the delivery thread of a wall-clock bus when the last clone of the bus (and of
+/// every endpoint) is gone.
+struct Handle {
+    shared: Arc<Shared>,
+}
+
+impl Drop for Handle {
+    fn drop(&mut self) {
+        lock(&self.shared).closed = true;
+        self.shared.wake.notify_all();
+    }
+}
+
+struct Shared {
+    state: Mutex<State>,
+    /// Wakes the delivery thread of a wall-clock bus when a message is queued.
+    wake: Condvar,
+    clock: Clock,
+}
+
+enum Clock {
+    Virtual,
+    /// Wall time since the Unix epoch, read off a monotonic clock started at `epoch`.
+    Wall {
+        start: Instant,
+        epoch: Duration,
+    },
+}
+
+struct State {
+    now: Duration,
+    netem: Netem,
+    links: HashMap<(EndpointId, EndpointId), Netem>,
+    link_states: HashMap<(EndpointId, EndpointId), LinkState>,
+    rng: SplitMix64,
+    endpoints: Vec<Endpoint>,
+    tokens: BTreeMap<u64, Token>,
+    queue: BinaryHeap<Pending>,
+    next_id: u64,
+    stats: BusStats,
+    closed: bool,
+}
+
+#[derive(Default)]
+struct Endpoint {
+    open: bool,
+    /// Endpoints in different groups cannot reach each other.
+    group: u32,
+    subscriptions: Vec<(u64, String, Handler)>,
+    watches: Vec<(u64, String, PresenceHandler)>,
+}
+
+struct Token {
+    owner: EndpointId,
+    key: Arc<str>,
+}
+
+/// A message copy on its way to one endpoint.
+struct Pending {
+    at: Duration,
+    order: u64,
+    from: EndpointId,
+    to: EndpointId,
+    key: Arc<str>,
+    payload: Arc<[u8]>,
+    encoding: Arc<str>,
+}
+
+// The queue is a max-heap: the earliest arrival (then the earliest sent) is the greatest.
+impl Ord for Pending {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        (other.at, other.order).cmp(&(self.at, self.order))
+    }
+}
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl PartialEq for Pending {
+    fn eq(&self, other: &Self) -> bool {
+        (self.at, self.order) == (other.at, other.order)
+    }
+}
+impl Eq for Pending {}
+
+/// Presence events to report once the bus is unlocked.
+type PresenceCalls = Vec<(PresenceHandler, Arc<str>, bool)>;
+
+fn lock(shared: &Shared) -> MutexGuard<'_, State> {
+    // A handler never runs with the lock held, so a poisoned lock only means a panic inside
+    // the bus's own bookkeeping, which left no half-done change behind: go on.
+    shared
+        .state
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+impl MemoryBus {
+    /// A bus on a virtual clock starting at zero, every link emulated by `netem`.
+    pub fn new(netem: Netem, seed: u64) -> Result<Self, NetemError> {
+        Self::with_clock(netem, seed, Clock::Virtual)
+    }
+
+    /// A bus on the wall clock (times since the Unix epoch), delivering on its own thread.
+    pub fn realtime(netem: Netem, seed: u64) -> Result<Self, NetemError> {
+        let epoch = SystemTime::now()
+            .duration_since(SystemTime::UNIX_EPOCH)
+            .unwrap_or_default();
+        let bus = Self::with_clock(
+            netem,
+            seed,
+            Clock::Wall {
+                start: Instant::now(),
+                epoch,
+            },
+        )?;
+        let shared = Arc::clone(&bus.handle.shared);
+        std::thread::Builder::new()
+            .name("coop-memory-bus".into())
+            .spawn(move || deliver_on_time(&shared))
+            .map_err(|_| NetemError {
+                field: "thread",
+                value: f64::NAN,
+            })?;
+        Ok(bus)
+    }
+
+    fn with_clock(netem: Netem, seed: u64, clock: Clock) -> Result<Self, NetemError> {
+        netem.validate()?;
+        let state = State {
+            now: Duration::ZERO,
+            netem,
+            links: HashMap::new(),
+            link_states: HashMap::new(),
+            rng: SplitMix64::new(seed),
+            endpoints: Vec::new(),
+            tokens: BTreeMap::new(),
+            queue: BinaryHeap::new(),
+            next_id: 0,
+            stats: BusStats::default(),
+            closed: false,
+        };
+        let shared = Arc::new(Shared {
+            state: Mutex::new(state),
+            wake: Condvar::new(),
+            clock,
+        });
+        Ok(Self {
+            handle: Arc::new(Handle { shared }),
+        })
+    }
+
+    fn shared(&self) -> &Arc<Shared> {
+        &self.handle.shared
+    }
+
+    /// A new endpoint on the bus: the transport of one station.
+    pub fn endpoint(&self) -> MemoryTransport {
+        let mut state = lock(self.shared());
+        let id = EndpointId(u32::try_from(state.endpoints.len()).unwrap_or(u32::MAX));
+        state.endpoints.push(Endpoint {
+            open: true,
+            ..Endpoint::default()
+        });
+        MemoryTransport {
+            bus: self.clone(),
+            id,
+        }
+    }
+
+    /// The emulation of the link from one endpoint to another, in place of the bus's own.
+    pub fn set_link(
+        &self,
+        from: EndpointId,
+        to: EndpointId,
+        netem: Netem,
+    ) -> Result<(), NetemError> {
+        netem.validate()?;
+        lock(self.shared()).links.insert((from, to), netem);
+        Ok(())
+    }
+
+    /// Cuts the bus into groups that cannot reach each other; endpoints not named form one
+    /// more group. Messages in flight across a cut are dropped when they arrive, and each
+    /// side sees the other's presence tokens go.
+    pub fn partition(&self, groups: &[&[EndpointId]]) {
+        let calls = {
+            let mut state = lock(self.shared());
+            let before = state.presence_pairs();
+            for endpoint in &mut state.endpoints {
+                endpoint.group = 0;
+            }
+            for (group, members) in (1..).zip(groups) {
+                for member in *members {
+                    if let Some(endpoint) = state.endpoints.get_mut(member.0 as usize) {
+                        endpoint.group = group;
+                    }
+                }
+            }
+            state.presence_changes(&before)
+        };
+        report_presence(calls);
+    }
+
+    /// Joins every group again.
+    pub fn heal(&self) {
+        self.partition(&[]);
+    }
+
+    /// The bus's time now.
+    pub fn now(&self) -> Duration {
+        now(self.shared(), &lock(self.shared()))
+    }
+
+    /// When the next queued message arrives, if any.
+    pub fn next_arrival(&self) -> Option<Duration> {
+        lock(self.shared()).queue.peek().map(|p| p.at)
+    }
+
+    /// Moves a virtual clock to `time` (never back), delivering every message due by then,
+    /// those that handlers publish meanwhile included. Returns how many copies were
+    /// delivered. On a wall-clock bus it only delivers what is already due.
+    pub fn advance_to(&self, time: Duration) -> u64 {
+        let shared = self.shared();
+        let limit = match shared.clock {
+            Clock::Virtual => time,
+            Clock::Wall { .. } => now(shared, &lock(shared)),
+        };
+        let delivered = deliver_due(shared, limit);
+        let mut state = lock(shared);
+        state.now = state.now.max(limit);
+        delivered
+    }
+
+    /// Counts of what the bus did so far.
+    pub fn stats(&self) -> BusStats {
+        lock(self.shared()).stats
+    }
+}
+
+impl std::fmt::Debug for MemoryBus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let state = lock(self.shared());
+        f.debug_struct("MemoryBus")
+            .field("now", &state.now)
+            .field("endpoints", &state.endpoints.len())
+            .field("queued", &state.queue.len())
+            .field("stats", &state.stats)
+            .finish()
+    }
+}
+
+fn now(shared: &Shared, state: &State) -> Duration {
+    match shared.clock {
+        Clock::Virtual => state.now,
+        Clock::Wall { start, epoch } => epoch + start.elapsed(),
+    }
+}
+
+/// Delivers queued copies due by `limit`, one at a time, so that what handlers publish
+/// joins the queue in time order. Returns how many copies reached a subscription.
+fn deliver_due(shared: &Shared, limit: Duration) -> u64 {
+    let mut delivered = 0;
+    loop {
+        let (pending, handlers) = {
+            let mut state = lock(shared);
+            if state.queue.peek().is_none_or(|p| p.at > limit) {
+                return delivered;
+            }
+            let Some(pending) = state.queue.pop() else {
+                return delivered;
+            };
+            if matches!(shared.clock, Clock::Virtual) {
+                state.now = state.now.max(pending.at);
+            }
+            let (from, to) = (pending.from, pending.to);
+            let reachable = state.endpoint(to).is_some_and(|e| e.open)
+                && (from == to || state.group(from) == state.group(to));
+            if !reachable {
+                if state.endpoint(to).is_some_and(|e| e.open) {
+                    state.stats.partitioned += 1;
+                }
+                continue;
+            }
+            let handlers: Vec<Handler> = state
+                .endpoint(to)
+                .map(|e| {
+                    e.subscriptions
+                        .iter()
+                        .filter(|(_, expr, _)| includes(expr, &pending.key))
+                        .map(|(_, _, handler)| Arc::clone(handler))
+                        .collect()
+                })
+                .unwrap_or_default();
+            if !handlers.is_empty() {
+                state.stats.delivered += 1;
+                delivered += 1;
+            }
+            (pending, handlers)
+        };
+        let delivery = Delivery {
+            key: &pending.key,
+            payload: &pending.payload,
+            encoding: &pending.encoding,
+            received_at: pending.at,
+        };
+        for handler in handlers {
+            handler(delivery);
+        }
+    }
+}
+
+/// The delivery thread of a wall-clock bus.
+fn deliver_on_time(shared: &Arc<Shared>) {
+    loop {
+        let now_is = now(shared, &lock(shared));
+        deliver_due(shared, now_is);
+        let state = lock(shared);
+        if state.closed {
+            return;
+        }
+        let wait = state
+            .queue
+            .peek()
+            .map(|p| p.at.saturating_sub(now(shared, &state)));
+        match wait {
+            Some(Duration::ZERO) => continue,
+            Some(wait) => drop(shared.wake.wait_timeout(state, wait)),
+            None => drop(shared.wake.wait(state)),
+        }
+    }
+}
+
+fn report_presence(calls: PresenceCalls) {
+    for (handler, key, alive) in calls {
+        handler(PresenceEvent { key: &key, alive });
+    }
+}
+
+impl State {
+    fn endpoint(&self, id: EndpointId) -> Option<&Endpoint> {
+        self.endpoints.get(id.0 as usize)
+    }
+
+    fn group(&self, id: EndpointId) -> Option<u32> {
+        self.endpoint(id).map(|e| e.group)
+    }
+
+    fn next_id(&mut self) -> u64 {
+        self.next_id += 1;
+        self.next_id
+    }
+
+    /// Whether `watcher` sees the tokens of `owner`.
+    fn sees(&self, watcher: EndpointId, owner: EndpointId) -> bool {
+        let open = |id| self.endpoint(id).is_some_and(|e| e.open);
+        open(watcher)
+            && open(owner)
+            && (watcher == owner || self.group(watcher) == self.group(owner))
+    }
+
+    /// Every (watch, token) pair that is visible now, for diffing around a change.
+    fn presence_pairs(&self) -> Vec<(u64, u64)> {
+        let mut pairs = Vec::new();
+        for (index, endpoint) in self.endpoints.iter().enumerate() {
+            let watcher = EndpointId(index as u32);
+            for (watch, expr, _) in &endpoint.watches {
+                for (token_id, token) in &self.tokens {
+                    if self.sees(watcher, token.owner) && includes(expr, &token.key) {
+                        pairs.push((*watch, *token_id));
+                    }
+                }
+            }
+        }
+        pairs
+    }
+
+    /// The events that turn the visible pairs `before` into those of now. Tokens removed
+    /// meanwhile must still be in `gone` to be reported.
+    fn presence_changes(&self, before: &[(u64, u64)]) -> PresenceCalls {
+        self.presence_changes_with(before, &BTreeMap::new())
+    }
+
+    fn presence_changes_with(
+        &self,
+        before: &[(u64, u64)],
+        gone: &BTreeMap<u64, Arc<str>>,
+    ) -> PresenceCalls {
+        let after = self.presence_pairs();
+        let handler_of = |watch: u64| {
+            self.endpoints
+                .iter()
+                .flat_map(|e| &e.watches)
+                .find(|(id, _, _)| *id == watch)
+                .map(|(_, _, handler)| Arc::clone(handler))
+        };
+        let key_of = |token: u64| {
+            self.tokens
+                .get(&token)
+                .map(|t| Arc::clone(&t.key))
+                .or_else(|| gone.get(&token).cloned())
+        };
+        let mut calls = Vec::new();
+        for pair in before.iter().filter(|p| !after.contains(p)) {
+            if let (Some(handler), Some(key)) = (handler_of(pair.0), key_of(pair.1)) {
+                calls.push((handler, key, false));
+            }
+        }
+        for pair in after.iter().filter(|p| !before.contains(p)) {
+            if let (Some(handler), Some(key)) = (handler_of(pair.0), key_of(pair.1)) {
+                calls.push((handler, key, true));
+            }
+        }
+        calls
+    }
+}
+
+/// One endpoint of a [`MemoryBus`]: the transport of one station. Dropping it closes it:
+/// its subscriptions end and others see its presence tokens go.
+pub struct MemoryTransport {
+    bus: MemoryBus,
+    id: EndpointId,
+}
+
+impl MemoryTransport {
+    /// This endpoint's id on the bus (for [`MemoryBus::set_link`] and partitions).
+    pub fn id(&self) -> EndpointId {
+        self.id
+    }
+
+    /// The bus this endpoint is on.
+    pub fn bus(&self) -> &MemoryBus {
+        &self.bus
+    }
+
+    fn shared(&self) -> &Arc<Shared> {
+        self.bus.shared()
+    }
+}
+
+impl std::fmt::Debug for MemoryTransport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MemoryTransport")
+            .field("id", &self.id)
+            .finish()
+    }
+}
+
+/// Undeclares a subscription, watch or token of an endpoint when dropped.
+struct Undeclare {
+    shared: Weak<Shared>,
+    endpoint: EndpointId,
+    what: Declared,
+}
+
+enum Declared {
+    Subscription(u64),
+    Watch(u64),
+    Token(u64),
+}
+
+impl Drop for Undeclare {
+    fn drop(&mut self) {
+        let Some(shared) = self.shared.upgrade() else {
+            return;
+        };
+        let calls = {
+            let mut state = lock(&shared);
+            let before = state.presence_pairs();
+            let mut gone = BTreeMap::new();
+            if let Some(endpoint) = state.endpoints.get_mut(self.endpoint.0 as usize) {
+                match self.what {
+                    Declared::Subscription(id) => endpoint.subscriptions.retain(|s| s.0 != id),
+                    Declared::Watch(id) => endpoint.watches.retain(|w| w.0 != id),
+                    Declared::Token(_) => {}
+                }
+            }
+            if let Declared::Token(id) = self.what
+                && let Some(token) = state.tokens.remove(&id)
+            {
+                gone.insert(id, token.key);
+            }
+            // A watch that ends reports nothing more.
+            let before: Vec<_> = match self.what {
+                Declared::Watch(id) => before.into_iter().filter(|p| p.0 != id).collect(),
+                _ => before,
+            };
+            state.presence_changes_with(&before, &gone)
+        };
+        report_presence(calls);
+    }
+}
+
+impl Drop for MemoryTransport {
+    fn drop(&mut self) {
+        let calls = {
+            let mut state = lock(self.shared());
+            let before = state.presence_pairs();
+            let mut gone = BTreeMap::new();
+            let mine: Vec<u64> = state
+                .tokens
+                .iter()
+                .filter(|(_, t)| t.owner == self.id)
+                .map(|(id, _)| *id)
+                .collect();
+            for id in mine {
+                if let Some(token) = state.tokens.remove(&id) {
+                    gone.insert(id, token.key);
+                }
+            }
+            let own_watches: Vec<u64> = state
+                .endpoint(self.id)
+                .map(|e| e.watches.iter().map(|w| w.0).collect())
+                .unwrap_or_default();
+            if let Some(endpoint) = state.endpoints.get_mut(self.id.0 as usize) {
+                *endpoint = Endpoint::default(); // closed, nothing declared
+            }
+            let before: Vec<_> = before
+                .into_iter()
+                .filter(|p| !own_watches.contains(&p.0))
+                .collect();
+            state.presence_changes_with(&before, &gone)
+        };
+        report_presence(calls);
+    }
+}
+
+impl Transport for MemoryTransport {
+    fn publish(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        encoding: &str,
+        _qos: QosClass,
+    ) -> Result<(), TransportError> {
+        validate_key(key)?;
+        let shared = self.shared();
+        let mut state = lock(shared);
+        if !state.endpoint(self.id).is_some_and(|e| e.open) {
+            return Err(TransportError::Closed);
+        }
+        let sent_at = now(shared, &state);
+        let key: Arc<str> = key.into();
+        let payload: Arc<[u8]> = payload.into();
+        let encoding: Arc<str> = encoding.into();
+        state.stats.published += 1;
+        let receivers: Vec<EndpointId> = (0..state.endpoints.len() as u32)
+            .map(EndpointId)
+            .filter(|&to| {
+                state.endpoint(to).is_some_and(|e| {
+                    e.open
+                        && e.subscriptions
+                            .iter()
+                            .any(|(_, expr, _)| includes(expr, &key))
+                })
+            })
+            .collect();
+        let State {
+            netem,
+            links,
+            link_states,
+            rng,
+            ..
+        } = &mut *state;
+        let mut arrivals = Vec::with_capacity(receivers.len());
+        let mut lost = 0;
+        let mut duplicated = 0;
+        for to in receivers {
+            if to == self.id {
+                arrivals.push((to, Duration::ZERO)); // local delivery: no link
+                continue;
+            }
+            let link = links.get(&(self.id, to)).unwrap_or(netem);
+            let fate = link.fate(link_states.entry((self.id, to)).or_default(), rng);
+            lost += u64::from(fate.delays.is_empty());
+            duplicated += fate.delays.len().saturating_sub(1) as u64;
+            arrivals.extend(fate.delays.into_iter().map(|delay| (to, delay)));
+        }
+        state.stats.lost += lost;
+        state.stats.duplicated += duplicated;
+        for (to, delay) in arrivals {
+            let order = state.next_id();
+            state.queue.push(Pending {
+                at: sent_at + delay,
+                order,
+                from: self.id,
+                to,
+                key: Arc::clone(&key),
+                payload: Arc::clone(&payload),
+                encoding: Arc::clone(&encoding),
+            });
+        }
+        drop(state);
+        shared.wake.notify_all();
+        Ok(())
+    }
+
+    fn subscribe(&self, key_expr: &str, handler: Handler) -> Result<Declaration, TransportError> {
+        validate_expr(key_expr)?;
+        let mut state = lock(self.shared());
+        let id = state.next_id();
+        let endpoint = state
+            .endpoints
+            .get_mut(self.id.0 as usize)
+            .filter(|e| e.open)
+            .ok_or(TransportError::Closed)?;
+        endpoint
+            .subscriptions
+            .push((id, key_expr.to_owned(), handler));
+        Ok(self.declaration(Declared::Subscription(id)))
+    }
+
+    fn declare_presence(&self, key: &str) -> Result<Declaration, TransportError> {
+        validate_key(key)?;
+        let calls = {
+            let mut state = lock(self.shared());
+            if !state.endpoint(self.id).is_some_and(|e| e.open) {
+                return Err(TransportError::Closed);
+            }
+            let before = state.presence_pairs();
+            let id = state.next_id();
+            state.tokens.insert(
+                id,
+                Token {
+                    owner: self.id,
+                    key: key.into(),
+                },
+            );
+            (state.presence_changes(&before), id)
+        };
+        report_presence(calls.0);
+        Ok(self.declaration(Declared::Token(calls.1)))
+    }
+
+    fn watch_presence(
+        &self,
+        key_expr: &str,
+        handler: PresenceHandler,
+    ) -> Result<Declaration, TransportError> {
+        validate_expr(key_expr)?;
+        let (calls, id) = {
+            let mut state = lock(self.shared());
+            let before = state.presence_pairs();
+            let id = state.next_id();
+            let endpoint = state
+                .endpoints
+                .get_mut(self.id.0 as usize)
+                .filter(|e| e.open)
+                .ok_or(TransportError::Closed)?;
+            endpoint.watches.push((id, key_expr.to_owned(), handler));
+            // The tokens alive now, as the first events of the new watch.
+            (state.presence_changes(&before), id)
+        };
+        report_presence(calls);
+        Ok(self.declaration(Declared::Watch(id)))
+    }
+
+    fn now(&self) -> Duration {
+        self.bus.now()
+    }
+}
+
+impl MemoryTransport {
+    fn declaration(&self, what: Declared) -> Declaration {
+        Declaration::new(Undeclare {
+            shared: Arc::downgrade(self.shared()),
+            endpoint: self.id,
+            what,
+        })
+    }
+}

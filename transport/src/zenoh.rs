@@ -1,0 +1,335 @@
+//! The Zenoh backend: each transport is one Zenoh session — a peer on a LAN (multicast
+//! scouting, the default), a peer with explicit endpoints, a client of routers, or a router.
+//!
+//! Quality of service (DESIGN §4, `docs/keys.md`):
+//!
+//! | class | Zenoh priority | express | congestion |
+//! |---|---|---|---|
+//! | negotiation (MCM, ACK_MCM) | `RealTime` | yes | drop |
+//! | alert (DENM) | `InteractiveHigh` | yes | drop |
+//! | awareness (CAM, CPM) | `Data` | no | drop |
+//!
+//! Nothing blocks by default: Zenoh's `Block` waits up to 5 s on a full queue and then
+//! closes the whole transport, which would take safety traffic down with it. Each class
+//! has its own priority, so a flood of awareness never queues in front of an MCM, and the
+//! protocols recover the rare safety message lost (MCM retransmission, DENM repetition).
+//! [`ZenohConfig::block_when_congested`] makes every class block, for tests and benchmarks
+//! that count every message.
+
+use std::borrow::Cow;
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, SystemTime};
+
+use zenoh::Wait;
+use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::pubsub::Publisher;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+
+use crate::keyexpr::validate_key;
+use crate::{
+    Declaration, Delivery, Handler, PresenceEvent, PresenceHandler, QosClass, Transport,
+    TransportError,
+};
+
+/// How a Zenoh session finds others.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// A peer: talks to other peers directly (the LAN default).
+    Peer,
+    /// A client: talks only through the routers it connects to.
+    Client,
+    /// A router: relays for clients and other routers.
+    Router,
+}
+
+impl Mode {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Peer => "peer",
+            Self::Client => "client",
+            Self::Router => "router",
+        }
+    }
+}
+
+/// How to open a session. Fields left empty keep the Zenoh configuration file's value (or
+/// Zenoh's default when there is no file).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ZenohConfig {
+    /// A Zenoh configuration file (JSON5) to start from.
+    pub file: Option<PathBuf>,
+    /// Peer, client or router; Zenoh's default is peer.
+    pub mode: Option<Mode>,
+    /// Endpoints to connect to, e.g. `tcp/192.168.1.10:7447`.
+    pub connect: Vec<String>,
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
+    pub listen: Vec<String>,
+    /// Multicast scouting (discovery of peers on the LAN); Zenoh's default is on.
+    pub multicast: Option<bool>,
+    /// Make every class block rather than drop when a queue is full (see the module docs).
+    pub block_when_congested: bool,
+}
+
+impl ZenohConfig {
+    /// A peer with only these endpoints, multicast off: what tests on one machine use.
+    pub fn local_peer(listen: &[String], connect: &[String]) -> Self {
+        Self {
+            mode: Some(Mode::Peer),
+            listen: listen.to_vec(),
+            connect: connect.to_vec(),
+            multicast: Some(false),
+            ..Self::default()
+        }
+    }
+
+    /// The Zenoh configuration this describes.
+    pub fn to_zenoh(&self) -> Result<zenoh::Config, TransportError> {
+        let mut config = match &self.file {
+            Some(path) => zenoh::Config::from_file(path)
+                .map_err(|e| TransportError::Config(format!("{}: {e}", path.display())))?,
+            None => zenoh::Config::default(),
+        };
+        let mut set = |key: &str, value: String| {
+            config
+                .insert_json5(key, &value)
+                .map_err(|e| TransportError::Config(format!("{key} = {value}: {e}")))
+        };
+        if let Some(mode) = self.mode {
+            set("mode", json_string(mode.name()))?;
+        }
+        if !self.connect.is_empty() {
+            set("connect/endpoints", json_strings(&self.connect))?;
+        }
+        if !self.listen.is_empty() {
+            set("listen/endpoints", json_strings(&self.listen))?;
+        }
+        if let Some(multicast) = self.multicast {
+            set("scouting/multicast/enabled", multicast.to_string())?;
+        }
+        Ok(config)
+    }
+}
+
+fn json_string(text: &str) -> String {
+    serde_json::Value::from(text).to_string()
+}
+
+fn json_strings(texts: &[String]) -> String {
+    serde_json::Value::from(texts.to_vec()).to_string()
+}
+
+fn backend_error(error: impl std::fmt::Display) -> TransportError {
+    TransportError::Backend {
+        backend: "zenoh",
+        reason: error.to_string(),
+    }
+}
+
+/// Declared publishers kept per key; a station publishes on a handful of keys (DENM adds one
+/// per event), and a declared publisher is cheaper per message than a session put.
+const MAX_CACHED_PUBLISHERS: usize = 256;
+
+/// A transport over one Zenoh session.
+pub struct ZenohTransport {
+    session: zenoh::Session,
+    publishers: Mutex<HashMap<String, (Publisher<'static>, String)>>,
+    block_when_congested: bool,
+}
+
+impl std::fmt::Debug for ZenohTransport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZenohTransport")
+            .field("zid", &self.session.zid())
+            .finish()
+    }
+}
+
+impl ZenohTransport {
+    /// Opens a session. Zenoh starts its own runtime; call this from a multi-threaded tokio
+    /// runtime or from outside any runtime.
+    pub async fn open(config: &ZenohConfig) -> Result<Self, TransportError> {
+        let session = zenoh::open(config.to_zenoh()?)
+            .await
+            .map_err(backend_error)?;
+        Ok(Self::from_session(session, config.block_when_congested))
+    }
+
+    /// Wraps a session opened elsewhere.
+    pub fn from_session(session: zenoh::Session, block_when_congested: bool) -> Self {
+        Self {
+            session,
+            publishers: Mutex::new(HashMap::new()),
+            block_when_congested,
+        }
+    }
+
+    /// The session, for what this crate does not wrap.
+    pub fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    /// Closes the session: its declarations end and peers see its tokens go at once.
+    pub async fn close(&self) -> Result<(), TransportError> {
+        self.lock_publishers().clear();
+        self.session.close().await.map_err(backend_error)
+    }
+
+    fn lock_publishers(
+        &self,
+    ) -> std::sync::MutexGuard<'_, HashMap<String, (Publisher<'static>, String)>> {
+        // The map holds no invariant a panic could break halfway.
+        self.publishers
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    fn congestion(&self, qos: QosClass) -> CongestionControl {
+        if self.block_when_congested {
+            return CongestionControl::Block;
+        }
+        let _ = qos; // every class drops: see the module docs
+        CongestionControl::Drop
+    }
+}
+
+/// The Zenoh priority of a class.
+pub fn priority(qos: QosClass) -> Priority {
+    match qos {
+        QosClass::Negotiation => Priority::RealTime,
+        QosClass::Alert => Priority::InteractiveHigh,
+        QosClass::Awareness => Priority::Data,
+    }
+}
+
+/// The time now since the Unix epoch.
+fn wall_now() -> Duration {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .unwrap_or_default()
+}
+
+/// The text of a sample's encoding, remembered for the next sample: a subscriber sees the
+/// same few encodings over and over, and Zenoh builds the text anew each time.
+#[derive(Default)]
+struct EncodingText(Mutex<Option<(Encoding, Arc<str>)>>);
+
+impl EncodingText {
+    fn of(&self, encoding: &Encoding) -> Arc<str> {
+        let mut last = self
+            .0
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        match &*last {
+            Some((seen, text)) if seen == encoding => Arc::clone(text),
+            _ => {
+                let text: Arc<str> = Cow::<'static, str>::from(encoding).as_ref().into();
+                *last = Some((encoding.clone(), Arc::clone(&text)));
+                text
+            }
+        }
+    }
+}
+
+impl Transport for ZenohTransport {
+    fn publish(
+        &self,
+        key: &str,
+        payload: Vec<u8>,
+        encoding: &str,
+        qos: QosClass,
+    ) -> Result<(), TransportError> {
+        let mut publishers = self.lock_publishers();
+        if !publishers.contains_key(key) {
+            validate_key(key)?;
+            if publishers.len() >= MAX_CACHED_PUBLISHERS {
+                publishers.clear();
+            }
+            let publisher = self
+                .session
+                .declare_publisher(key.to_owned())
+                .encoding(Encoding::from(encoding))
+                .priority(priority(qos))
+                .express(qos.express())
+                .congestion_control(self.congestion(qos))
+                .wait()
+                .map_err(backend_error)?;
+            publishers.insert(key.to_owned(), (publisher, encoding.to_owned()));
+        }
+        let Some((publisher, declared_encoding)) = publishers.get(key) else {
+            return Err(TransportError::Closed);
+        };
+        let put = publisher.put(ZBytes::from(payload));
+        let put = if declared_encoding == encoding {
+            put
+        } else {
+            put.encoding(Encoding::from(encoding))
+        };
+        put.wait().map_err(backend_error)
+    }
+
+    fn subscribe(&self, key_expr: &str, handler: Handler) -> Result<Declaration, TransportError> {
+        let encodings = EncodingText::default();
+        let subscriber = self
+            .session
+            .declare_subscriber(key_expr.to_owned())
+            .callback(move |sample| {
+                let payload = sample.payload().to_bytes();
+                let encoding = encodings.of(sample.encoding());
+                handler(Delivery {
+                    key: sample.key_expr().as_str(),
+                    payload: &payload,
+                    encoding: &encoding,
+                    received_at: wall_now(),
+                });
+            })
+            .wait()
+            .map_err(|e| key_expr_error(key_expr, e))?;
+        Ok(Declaration::new(subscriber))
+    }
+
+    fn declare_presence(&self, key: &str) -> Result<Declaration, TransportError> {
+        validate_key(key)?;
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(key.to_owned())
+            .wait()
+            .map_err(backend_error)?;
+        Ok(Declaration::new(token))
+    }
+
+    fn watch_presence(
+        &self,
+        key_expr: &str,
+        handler: PresenceHandler,
+    ) -> Result<Declaration, TransportError> {
+        let subscriber = self
+            .session
+            .liveliness()
+            .declare_subscriber(key_expr.to_owned())
+            .history(true)
+            .callback(move |sample| {
+                handler(PresenceEvent {
+                    key: sample.key_expr().as_str(),
+                    alive: sample.kind() == SampleKind::Put,
+                });
+            })
+            .wait()
+            .map_err(|e| key_expr_error(key_expr, e))?;
+        Ok(Declaration::new(subscriber))
+    }
+
+    fn now(&self) -> Duration {
+        wall_now()
+    }
+}
+
+fn key_expr_error(key_expr: &str, error: impl std::fmt::Display) -> TransportError {
+    TransportError::KeyExpr {
+        key: key_expr.to_owned(),
+        reason: error.to_string(),
+    }
+}
