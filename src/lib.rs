@@ -42,7 +42,10 @@
 #![forbid(unsafe_code)]
 
 pub use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
-pub use coop_core::{Bounded, RangeError, codes, ids, nalgebra, position, units};
+pub use coop_core::{Bounded, RangeError, codes, ids, keys, nalgebra, position, units};
+
+pub mod receive;
+pub mod station;
 
 /// The parts of the messages (containers, lists) and the protocol version.
 pub mod message {
@@ -56,4 +59,9 @@ pub mod message {
 /// Codecs: UPER, bincode and JSON behind one trait.
 pub mod codec {
     pub use coop_codecs::*;
+}
+
+/// Transports: the trait, the in-memory bus with its network emulator, Zenoh.
+pub mod transport {
+    pub use coop_transport::*;
 }

@@ -243,11 +243,7 @@ impl Topic {
             Self::Alive {
                 station_type,
                 station,
-            } => {
-                let _ = write!(out, "{PREFIX}/{site}/alive/");
-                write_station_type(out, station_type);
-                write!(out, "/{}", station.0)
-            }
+            } => write!(out, "{PREFIX}/{site}/alive/{station_type}/{}", station.0),
         };
     }
 
@@ -313,14 +309,7 @@ impl Topic {
     }
 }
 
-/// A station type in a key: its name when it has one, else its code.
-fn write_station_type(out: &mut String, station_type: StationType) {
-    let _ = match station_type.name() {
-        Some(name) => out.write_str(name),
-        None => write!(out, "{}", station_type.code()),
-    };
-}
-
+/// A station type in a key: its name when it has one, else its code (as its `Display`).
 fn parse_station_type(chunk: &str) -> Option<StationType> {
     StationType::from_name(chunk).or_else(|| chunk.parse().ok().map(StationType::from_code))
 }

@@ -5,6 +5,14 @@
 mod convert;
 mod demo;
 mod hex;
+#[cfg(feature = "zenoh")]
+mod net;
+#[cfg(feature = "zenoh")]
+mod publish;
+#[cfg(feature = "zenoh")]
+mod spy;
+#[cfg(feature = "zenoh")]
+mod summary;
 
 use std::io::{self, Write};
 use std::process::ExitCode;
@@ -28,6 +36,12 @@ enum Command {
     Encode(convert::ConvertArgs),
     /// Read encoded messages, one hex line each, on stdin; write each as a JSON line.
     Decode(convert::ConvertArgs),
+    /// Publish a message, given as JSON, on its key (once, or --count times at --rate).
+    #[cfg(feature = "zenoh")]
+    Pub(publish::PubArgs),
+    /// Print the live traffic under a key expression, decoded whatever its codec.
+    #[cfg(feature = "zenoh")]
+    Spy(spy::SpyArgs),
 }
 
 /// Errors that end a command.
@@ -42,6 +56,21 @@ enum CliError {
     /// The demo's scene does not fit the wire ranges.
     #[error("the demo scene: {0}")]
     Scene(#[from] coop::RangeError),
+    /// An option's value is refused.
+    #[error("{0}")]
+    Usage(String),
+    /// Fewer messages came than --count asked for.
+    #[error("timed out: {0}")]
+    Timeout(String),
+    /// The station could not start.
+    #[error("{0}")]
+    Station(#[from] coop::station::StationError),
+    /// A message could not be published.
+    #[error("{0}")]
+    Publish(#[from] coop::station::PublishError),
+    /// The transport failed.
+    #[error("{0}")]
+    Transport(#[from] coop::transport::TransportError),
     /// Reading stdin or writing stdout failed.
     #[error("{0}")]
     Io(#[from] io::Error),
@@ -49,12 +78,22 @@ enum CliError {
 
 pub(crate) fn main() -> ExitCode {
     let cli = Cli::parse();
-    let stdin = io::stdin().lock();
-    let stdout = io::stdout().lock();
+    // Logs (RUST_LOG=info, debug, ...) go to stderr; stdout is the command's output.
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(io::stderr)
+        .init();
     let result = match &cli.command {
-        Command::Demo => demo::run(stdout),
-        Command::Encode(args) => convert::encode(args, stdin, stdout),
-        Command::Decode(args) => convert::decode(args, stdin, stdout),
+        Command::Demo => demo::run(io::stdout().lock()),
+        Command::Encode(args) => convert::encode(args, io::stdin().lock(), io::stdout().lock()),
+        Command::Decode(args) => convert::decode(args, io::stdin().lock(), io::stdout().lock()),
+        #[cfg(feature = "zenoh")]
+        Command::Pub(args) => publish::run(args),
+        #[cfg(feature = "zenoh")]
+        Command::Spy(args) => spy::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -132,6 +132,10 @@ pub trait Transport: Send + Sync {
         handler: PresenceHandler,
     ) -> Result<Declaration, TransportError>;
 
+    /// Whether some subscriber, here or elsewhere, would now receive a message on `key`
+    /// (for a publisher that wants to wait until someone listens).
+    fn has_subscribers(&self, key: &str) -> Result<bool, TransportError>;
+
     /// The current time on this transport's clock (see [`Delivery::received_at`]).
     fn now(&self) -> Duration;
 }

@@ -322,6 +322,17 @@ impl Transport for ZenohTransport {
         Ok(Declaration::new(subscriber))
     }
 
+    fn has_subscribers(&self, key: &str) -> Result<bool, TransportError> {
+        validate_key(key)?;
+        let publisher = self
+            .session
+            .declare_publisher(key.to_owned())
+            .wait()
+            .map_err(backend_error)?;
+        let status = publisher.matching_status().wait().map_err(backend_error)?;
+        Ok(status.matching())
+    }
+
     fn now(&self) -> Duration {
         wall_now()
     }

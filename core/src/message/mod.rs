@@ -18,6 +18,7 @@ pub use cpm::{Cpm, PerceivedObject, PerceivedObjects, SensorInformation};
 pub use denm::{Denm, DenmMessageType, ManagementContainer, SituationContainer, Termination};
 pub use mcm::{ManeuverContainer, Mcm};
 
+use crate::codes::StationType;
 use crate::ids::StationId;
 
 /// The `protocol_version` of the paper's ItsPduHeader for this message set.
@@ -128,6 +129,17 @@ impl Message {
             Self::Cpm(m) => m.station_id,
             Self::Mcm(m) => m.station_id,
             Self::AckMcm(m) => m.station_id,
+        }
+    }
+
+    /// The sender's kind (in DENM, from its management container).
+    pub const fn station_type(&self) -> StationType {
+        match self {
+            Self::Cam(m) => m.station_type,
+            Self::Denm(m) => m.management_container.station_type,
+            Self::Cpm(m) => m.station_type,
+            Self::Mcm(m) => m.station_type,
+            Self::AckMcm(m) => m.station_type,
         }
     }
 }

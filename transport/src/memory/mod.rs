@@ -715,6 +715,19 @@ impl Transport for MemoryTransport {
         Ok(self.declaration(Declared::Watch(id)))
     }
 
+    fn has_subscribers(&self, key: &str) -> Result<bool, TransportError> {
+        validate_key(key)?;
+        let state = lock(self.shared());
+        Ok((0..state.endpoints.len() as u32).map(EndpointId).any(|to| {
+            state.sees(self.id, to)
+                && state.endpoint(to).is_some_and(|e| {
+                    e.subscriptions
+                        .iter()
+                        .any(|(_, expr, _)| includes(expr, key))
+                })
+        }))
+    }
+
     fn now(&self) -> Duration {
         self.bus.now()
     }

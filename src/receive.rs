@@ -1,0 +1,91 @@
+//! What a receiver does with a sample before anyone sees it: the key must be a coop topic,
+//! the encoding a codec of this build, the bytes exactly one message of the kind the key
+//! names, sent by the station the key names. Anything else is refused whole, with the reason.
+
+use coop_codecs::{CodecId, DecodeError};
+use coop_core::ids::StationId;
+use coop_core::keys::{KeyError, Topic};
+use coop_core::message::Message;
+
+/// Why a received sample is not passed on.
+#[derive(Debug, thiserror::Error)]
+pub enum ReceiveError {
+    /// The key is not a coop message key.
+    #[error("key: {0}")]
+    Key(#[from] KeyError),
+    /// The key is a presence token's, which carries no message.
+    #[error("{0:?} is a presence key, not a message key")]
+    PresenceKey(String),
+    /// The sample's encoding is no coop codec.
+    #[error("unknown encoding {0:?}")]
+    UnknownEncoding(String),
+    /// The codec is known but this build leaves it out.
+    #[error("this build has no {0} codec")]
+    CodecNotBuilt(CodecId),
+    /// The bytes are not one valid message of the key's kind.
+    #[error("{0}")]
+    Decode(#[from] DecodeError),
+    /// The message says another station sent it than the key does.
+    #[error("message from station {in_message} on a key of station {in_key}")]
+    WrongSender {
+        /// The station the key names.
+        in_key: StationId,
+        /// The station the message names.
+        in_message: StationId,
+    },
+    /// The message belongs on another key of its sender (another intersection, addressee or
+    /// event).
+    #[error("message of topic {of_message:?} on the key of {in_key:?}")]
+    TopicMismatch {
+        /// The topic of the key.
+        in_key: Topic,
+        /// The topic the message's own fields give.
+        of_message: Topic,
+    },
+}
+
+/// A sample that passed every check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decoded {
+    /// Where it was published.
+    pub topic: Topic,
+    /// The codec it came in.
+    pub codec: CodecId,
+    /// The message.
+    pub message: Message,
+}
+
+/// Checks and decodes one sample.
+pub fn decode_sample(key: &str, encoding: &str, payload: &[u8]) -> Result<Decoded, ReceiveError> {
+    let (_site, topic) = Topic::parse(key)?;
+    let kind = topic
+        .kind()
+        .ok_or_else(|| ReceiveError::PresenceKey(key.to_owned()))?;
+    let codec_id = CodecId::from_content_type(encoding)
+        .ok_or_else(|| ReceiveError::UnknownEncoding(encoding.to_owned()))?;
+    let codec = codec_id
+        .codec()
+        .ok_or(ReceiveError::CodecNotBuilt(codec_id))?;
+    let message = codec.decode_expecting(payload, kind)?;
+    let sender = topic.publisher();
+    if message.station_id() != sender {
+        return Err(ReceiveError::WrongSender {
+            in_key: sender,
+            in_message: message.station_id(),
+        });
+    }
+    // The key's other fields (intersection, addressee, DENM sequence) must agree too, or a
+    // subscriber to one intersection could be handed another's request.
+    let own_topic = Topic::of(&message);
+    if own_topic != topic {
+        return Err(ReceiveError::TopicMismatch {
+            in_key: topic,
+            of_message: own_topic,
+        });
+    }
+    Ok(Decoded {
+        topic,
+        codec: codec_id,
+        message,
+    })
+}

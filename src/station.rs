@@ -1,0 +1,619 @@
+//! The station runtime: one robot, beacon or monitor on a transport.
+//!
+//! A [`Station`] publishes messages on the keys their own fields give (DESIGN §4), with the
+//! quality of service of their kind, encoded by the station's codec; and hands out typed
+//! subscriptions that yield each message with its sender, topic and receive time. What a
+//! subscription receives has passed [`decode_sample`]: a sample that fails is counted in
+//! [`StationStats`], logged (the 1st, 2nd, 4th, 8th... of each reason, so a hostile peer
+//! cannot flood the log), and never passed on.
+//!
+//! ```no_run
+//! # async fn run() -> Result<(), Box<dyn std::error::Error>> {
+//! use coop::ids::StationId;
+//! use coop::keys::Scope;
+//! use coop::station::Station;
+//! use coop::transport::zenoh::ZenohConfig;
+//! use coop::Cam;
+//!
+//! let station = Station::builder("bahnes", StationId(7))
+//!     .zenoh(ZenohConfig::default()) // a peer on the LAN
+//!     .build()
+//!     .await?;
+//! let mut cams = station.subscribe::<Cam>(Scope::Site)?;
+//! while let Some(cam) = cams.recv().await {
+//!     println!("station {} is at {:?}", cam.sender, cam.message.current_position.point());
+//! }
+//! # Ok(())
+//! # }
+//! ```
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use coop_codecs::{Codec, CodecId};
+use coop_core::codes::StationType;
+use coop_core::ids::StationId;
+use coop_core::keys::{KeyError, Scope, Selection, Site, Topic};
+use coop_core::message::{Message, MessageType};
+use coop_transport::{
+    Declaration, Delivery, Handler, PresenceEvent, QosClass, Transport, TransportError,
+};
+use tokio::sync::mpsc;
+
+use crate::receive::{ReceiveError, decode_sample};
+
+/// How many received messages a subscription holds for a reader that is behind; more are
+/// dropped and counted ([`StationStats::overflowed`]).
+pub const DEFAULT_QUEUE_CAPACITY: usize = 4096;
+
+/// Why a station cannot be built or subscribe.
+#[derive(Debug, thiserror::Error)]
+pub enum StationError {
+    /// The site name is not valid.
+    #[error("site: {0}")]
+    Site(#[from] KeyError),
+    /// This build leaves the codec out.
+    #[error("this build has no {0} codec")]
+    NoCodec(CodecId),
+    /// No transport was given and this build has no Zenoh.
+    #[error("no transport: give one, or build coop with the `zenoh` feature")]
+    NoTransport,
+    /// The selection can hold no message (e.g. CAMs at an intersection).
+    #[error("{0:?} selects no message")]
+    EmptySelection(Selection),
+    /// The transport failed.
+    #[error("transport: {0}")]
+    Transport(#[from] TransportError),
+}
+
+/// Why a message was not published.
+#[derive(Debug, thiserror::Error)]
+pub enum PublishError {
+    /// A station publishes only its own messages.
+    #[error("station {station} cannot publish a message of station {message}")]
+    NotOwnMessage {
+        /// This station.
+        station: StationId,
+        /// The station the message names.
+        message: StationId,
+    },
+    /// The transport failed.
+    #[error("transport: {0}")]
+    Transport(#[from] TransportError),
+}
+
+/// A message as a subscription yields it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Received<T> {
+    /// The message.
+    pub message: T,
+    /// The station that sent it (the key and the message agree on it).
+    pub sender: StationId,
+    /// The key it came on, as a topic of the station's site.
+    pub topic: Topic,
+    /// The codec it came in.
+    pub codec: CodecId,
+    /// When it arrived, on the transport's clock (Unix time for Zenoh).
+    pub received_at: Duration,
+}
+
+/// A station seen coming or going.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PresenceChange {
+    /// The station.
+    pub station: StationId,
+    /// Its kind.
+    pub station_type: StationType,
+    /// Whether it is there now.
+    pub alive: bool,
+}
+
+/// Counts of a station's traffic since it was built.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct StationStats {
+    /// Messages published.
+    pub published: u64,
+    /// Messages handed to subscriptions.
+    pub received: u64,
+    /// The station's own messages, which it does not hear.
+    pub own: u64,
+    /// Samples on keys that are no coop message key.
+    pub bad_key: u64,
+    /// Samples in an encoding that is no codec of this build.
+    pub unknown_encoding: u64,
+    /// Samples whose bytes are not one valid message of the key's kind.
+    pub undecodable: u64,
+    /// Messages on another station's key, or on a key their fields do not give.
+    pub wrong_topic: u64,
+    /// Messages dropped because a subscription's reader was too far behind.
+    pub overflowed: u64,
+}
+
+impl StationStats {
+    /// Every sample refused as bad input.
+    pub fn rejected(&self) -> u64 {
+        self.bad_key + self.unknown_encoding + self.undecodable + self.wrong_topic
+    }
+}
+
+#[derive(Default)]
+struct Counters {
+    published: AtomicU64,
+    received: AtomicU64,
+    own: AtomicU64,
+    bad_key: AtomicU64,
+    unknown_encoding: AtomicU64,
+    undecodable: AtomicU64,
+    wrong_topic: AtomicU64,
+    overflowed: AtomicU64,
+}
+
+/// Adds one; returns whether this count deserves a log line (1, 2, 4, 8, ...).
+fn bump(counter: &AtomicU64) -> bool {
+    (counter.fetch_add(1, Ordering::Relaxed) + 1).is_power_of_two()
+}
+
+impl Counters {
+    fn snapshot(&self) -> StationStats {
+        let get = |c: &AtomicU64| c.load(Ordering::Relaxed);
+        StationStats {
+            published: get(&self.published),
+            received: get(&self.received),
+            own: get(&self.own),
+            bad_key: get(&self.bad_key),
+            unknown_encoding: get(&self.unknown_encoding),
+            undecodable: get(&self.undecodable),
+            wrong_topic: get(&self.wrong_topic),
+            overflowed: get(&self.overflowed),
+        }
+    }
+
+    /// Counts a refused sample and logs it now and then.
+    fn refuse(&self, station: StationId, key: &str, error: &ReceiveError) {
+        let counter = match error {
+            ReceiveError::Key(_) | ReceiveError::PresenceKey(_) => &self.bad_key,
+            ReceiveError::UnknownEncoding(_) | ReceiveError::CodecNotBuilt(_) => {
+                &self.unknown_encoding
+            }
+            ReceiveError::Decode(_) => &self.undecodable,
+            ReceiveError::WrongSender { .. } | ReceiveError::TopicMismatch { .. } => {
+                &self.wrong_topic
+            }
+        };
+        if bump(counter) {
+            let total = counter.load(Ordering::Relaxed);
+            tracing::warn!(%station, key, %error, total, "refused a received sample");
+        }
+    }
+}
+
+/// Builds a [`Station`].
+pub struct StationBuilder {
+    site: String,
+    station_id: StationId,
+    station_type: StationType,
+    codec: CodecId,
+    transport: Option<Arc<dyn Transport>>,
+    #[cfg(feature = "zenoh")]
+    zenoh: Option<coop_transport::zenoh::ZenohConfig>,
+    queue_capacity: usize,
+    hear_own: bool,
+    announce: bool,
+}
+
+impl StationBuilder {
+    /// The station's kind (default: an IAV).
+    pub fn station_type(mut self, station_type: StationType) -> Self {
+        self.station_type = station_type;
+        self
+    }
+
+    /// The codec it publishes with (default: UPER when built in, else the first built in).
+    /// It receives every codec of the build whatever this is.
+    pub fn codec(mut self, codec: CodecId) -> Self {
+        self.codec = codec;
+        self
+    }
+
+    /// Runs on this transport (a memory bus endpoint, a Zenoh session of yours, ...).
+    pub fn transport(mut self, transport: Arc<dyn Transport>) -> Self {
+        self.transport = Some(transport);
+        self
+    }
+
+    /// Opens a Zenoh session of this configuration when built (the default is a peer with
+    /// Zenoh's default configuration: multicast discovery on the LAN).
+    #[cfg(feature = "zenoh")]
+    pub fn zenoh(mut self, config: coop_transport::zenoh::ZenohConfig) -> Self {
+        self.zenoh = Some(config);
+        self
+    }
+
+    /// How many messages each subscription holds for its reader (default
+    /// [`DEFAULT_QUEUE_CAPACITY`]).
+    pub fn queue_capacity(mut self, capacity: usize) -> Self {
+        self.queue_capacity = capacity.max(1);
+        self
+    }
+
+    /// Whether subscriptions also yield the station's own messages (default: no).
+    pub fn hear_own(mut self, hear_own: bool) -> Self {
+        self.hear_own = hear_own;
+        self
+    }
+
+    /// Whether the station announces itself with a presence token (default: yes). A
+    /// monitor that only listens may stay unseen.
+    pub fn announce(mut self, announce: bool) -> Self {
+        self.announce = announce;
+        self
+    }
+
+    /// Opens the transport if needed and announces the station.
+    pub async fn build(self) -> Result<Station, StationError> {
+        let site = Site::new(&self.site)?;
+        let codec = self
+            .codec
+            .codec()
+            .ok_or(StationError::NoCodec(self.codec))?;
+        #[cfg(feature = "zenoh")]
+        let mut zenoh = None;
+        let transport = match self.transport {
+            Some(transport) => transport,
+            #[cfg(feature = "zenoh")]
+            None => {
+                let config = self.zenoh.unwrap_or_default();
+                let session = Arc::new(coop_transport::zenoh::ZenohTransport::open(&config).await?);
+                zenoh = Some(Arc::clone(&session));
+                session
+            }
+            #[cfg(not(feature = "zenoh"))]
+            None => return Err(StationError::NoTransport),
+        };
+        let presence = if self.announce {
+            let key = Topic::alive(self.station_type, self.station_id).key(&site);
+            Some(transport.declare_presence(&key)?)
+        } else {
+            None
+        };
+        Ok(Station {
+            inner: Arc::new(Inner {
+                site,
+                station_id: self.station_id,
+                station_type: self.station_type,
+                codec,
+                transport,
+                #[cfg(feature = "zenoh")]
+                zenoh,
+                counters: Arc::default(),
+                presence: Mutex::new(presence),
+                queue_capacity: self.queue_capacity,
+                hear_own: self.hear_own,
+            }),
+        })
+    }
+}
+
+/// One station on a transport. Cheap to clone; the clones are the same station.
+#[derive(Clone)]
+pub struct Station {
+    inner: Arc<Inner>,
+}
+
+struct Inner {
+    site: Site,
+    station_id: StationId,
+    station_type: StationType,
+    codec: &'static dyn Codec,
+    transport: Arc<dyn Transport>,
+    #[cfg(feature = "zenoh")]
+    zenoh: Option<Arc<coop_transport::zenoh::ZenohTransport>>,
+    counters: Arc<Counters>,
+    presence: Mutex<Option<Declaration>>,
+    queue_capacity: usize,
+    hear_own: bool,
+}
+
+impl std::fmt::Debug for Station {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Station")
+            .field("site", &self.inner.site)
+            .field("station_id", &self.inner.station_id)
+            .field("codec", &self.inner.codec.id())
+            .finish()
+    }
+}
+
+impl Station {
+    /// A builder for station `station_id` on site `site`.
+    pub fn builder(site: &str, station_id: StationId) -> StationBuilder {
+        let codec = CodecId::ALL
+            .into_iter()
+            .find(|id| id.codec().is_some())
+            .unwrap_or(CodecId::Uper);
+        StationBuilder {
+            site: site.to_owned(),
+            station_id,
+            station_type: StationType::Iav,
+            codec,
+            transport: None,
+            #[cfg(feature = "zenoh")]
+            zenoh: None,
+            queue_capacity: DEFAULT_QUEUE_CAPACITY,
+            hear_own: false,
+            announce: true,
+        }
+    }
+
+    /// The site.
+    pub fn site(&self) -> &Site {
+        &self.inner.site
+    }
+
+    /// This station's id.
+    pub fn id(&self) -> StationId {
+        self.inner.station_id
+    }
+
+    /// This station's kind.
+    pub fn station_type(&self) -> StationType {
+        self.inner.station_type
+    }
+
+    /// The codec it publishes with.
+    pub fn codec(&self) -> CodecId {
+        self.inner.codec.id()
+    }
+
+    /// The transport it runs on.
+    pub fn transport(&self) -> &Arc<dyn Transport> {
+        &self.inner.transport
+    }
+
+    /// Counts of its traffic so far.
+    pub fn stats(&self) -> StationStats {
+        self.inner.counters.snapshot()
+    }
+
+    /// Publishes one of this station's messages on its key.
+    pub fn publish(&self, message: &Message) -> Result<(), PublishError> {
+        let inner = &*self.inner;
+        if message.station_id() != inner.station_id {
+            return Err(PublishError::NotOwnMessage {
+                station: inner.station_id,
+                message: message.station_id(),
+            });
+        }
+        let key = Topic::of(message).key(&inner.site);
+        let mut payload = Vec::with_capacity(64);
+        inner.codec.encode_into(message, &mut payload);
+        let qos = QosClass::of(message.kind());
+        inner
+            .transport
+            .publish(&key, payload, inner.codec.id().content_type(), qos)?;
+        inner.counters.published.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// Whether anyone would now receive a message on `topic` (Zenoh peers learn of each
+    /// other's subscriptions a few milliseconds after connecting).
+    pub fn has_subscribers(&self, topic: &Topic) -> Result<bool, StationError> {
+        Ok(self
+            .inner
+            .transport
+            .has_subscribers(&topic.key(&self.inner.site))?)
+    }
+
+    /// Messages of type `T` in `scope`, as a queue to read.
+    pub fn subscribe<T: MessageType + Send + 'static>(
+        &self,
+        scope: Scope,
+    ) -> Result<Subscription<T>, StationError> {
+        self.queue(Selection::of(T::KIND, scope), |m| {
+            T::try_from_message(m).ok()
+        })
+    }
+
+    /// Messages of any kind a selection covers, as a queue to read.
+    pub fn subscribe_all(
+        &self,
+        selection: Selection,
+    ) -> Result<Subscription<Message>, StationError> {
+        self.queue(selection, Some)
+    }
+
+    /// Calls `callback` for each message of type `T` in `scope`, on the transport's thread:
+    /// no queue, no task switch; the callback must return quickly.
+    pub fn on<T, F>(&self, scope: Scope, callback: F) -> Result<Listener, StationError>
+    where
+        T: MessageType + Send + 'static,
+        F: Fn(Received<T>) + Send + Sync + 'static,
+    {
+        let declarations = self.listen(
+            Selection::of(T::KIND, scope),
+            |m| T::try_from_message(m).ok(),
+            move |received| {
+                callback(received);
+                true
+            },
+        )?;
+        Ok(Listener {
+            _declarations: declarations,
+        })
+    }
+
+    fn queue<T: Send + 'static>(
+        &self,
+        selection: Selection,
+        convert: fn(Message) -> Option<T>,
+    ) -> Result<Subscription<T>, StationError> {
+        let (sender, receiver) = mpsc::channel(self.inner.queue_capacity);
+        let declarations = self.listen(selection, convert, move |received| {
+            match sender.try_send(received) {
+                Ok(()) => true,
+                Err(mpsc::error::TrySendError::Full(_)) => false,
+                // The reader is gone: nothing to do until the declarations are dropped.
+                Err(mpsc::error::TrySendError::Closed(_)) => true,
+            }
+        })?;
+        Ok(Subscription {
+            receiver,
+            _declarations: declarations,
+        })
+    }
+
+    /// Subscribes to every key expression of the selection with one handler that checks and
+    /// decodes each sample and gives it to `sink`, which returns false when it had to drop it.
+    fn listen<T: Send + 'static>(
+        &self,
+        selection: Selection,
+        convert: fn(Message) -> Option<T>,
+        sink: impl Fn(Received<T>) -> bool + Send + Sync + 'static,
+    ) -> Result<Vec<Declaration>, StationError> {
+        let exprs = selection.key_exprs(&self.inner.site);
+        if exprs.is_empty() {
+            return Err(StationError::EmptySelection(selection));
+        }
+        let counters = Arc::clone(&self.inner.counters);
+        let station = self.inner.station_id;
+        let hear_own = self.inner.hear_own;
+        let handler: Handler = Arc::new(move |delivery: Delivery<'_>| {
+            let decoded = match decode_sample(delivery.key, delivery.encoding, delivery.payload) {
+                Ok(decoded) => decoded,
+                Err(error) => return counters.refuse(station, delivery.key, &error),
+            };
+            let sender = decoded.topic.publisher();
+            if sender == station && !hear_own {
+                counters.own.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
+            // The key expression already chose the kind; the conversion cannot fail.
+            let Some(message) = convert(decoded.message) else {
+                return;
+            };
+            let received = Received {
+                message,
+                sender,
+                topic: decoded.topic,
+                codec: decoded.codec,
+                received_at: delivery.received_at,
+            };
+            if sink(received) {
+                counters.received.fetch_add(1, Ordering::Relaxed);
+            } else if bump(&counters.overflowed) {
+                tracing::warn!(%station, key = delivery.key, "a subscription's reader is behind: dropped");
+            }
+        });
+        exprs
+            .iter()
+            .map(|expr| Ok(self.inner.transport.subscribe(expr, Arc::clone(&handler))?))
+            .collect()
+    }
+
+    /// The stations of the site coming and going: first those present now, then each
+    /// change. A station may be reported present twice (after reconnections).
+    pub fn watch_presence(&self) -> Result<PresenceWatch, StationError> {
+        let (sender, receiver) = mpsc::unbounded_channel();
+        let counters = Arc::clone(&self.inner.counters);
+        let station = self.inner.station_id;
+        let declaration = self.inner.transport.watch_presence(
+            &Selection::presence_key_expr(&self.inner.site),
+            Arc::new(
+                move |event: PresenceEvent<'_>| match Topic::parse(event.key) {
+                    Ok((
+                        _,
+                        Topic::Alive {
+                            station_type,
+                            station: seen,
+                        },
+                    )) => {
+                        let _ = sender.send(PresenceChange {
+                            station: seen,
+                            station_type,
+                            alive: event.alive,
+                        });
+                    }
+                    Ok(_) => {}
+                    Err(error) => counters.refuse(station, event.key, &ReceiveError::Key(error)),
+                },
+            ),
+        )?;
+        Ok(PresenceWatch {
+            receiver,
+            _declaration: declaration,
+        })
+    }
+
+    /// Withdraws the presence token and, on a Zenoh session the station opened, closes it
+    /// so that peers see the station leave at once.
+    pub async fn close(self) -> Result<(), StationError> {
+        let presence = self
+            .inner
+            .presence
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .take();
+        drop(presence);
+        #[cfg(feature = "zenoh")]
+        if let Some(session) = &self.inner.zenoh {
+            session.close().await?;
+        }
+        Ok(())
+    }
+}
+
+/// A queue of received messages of one selection. Dropping it unsubscribes.
+#[derive(Debug)]
+pub struct Subscription<T> {
+    receiver: mpsc::Receiver<Received<T>>,
+    _declarations: Vec<Declaration>,
+}
+
+impl<T> Subscription<T> {
+    /// The next message; `None` only if the transport went away.
+    pub async fn recv(&mut self) -> Option<Received<T>> {
+        self.receiver.recv().await
+    }
+
+    /// The next message if one is waiting.
+    pub fn try_recv(&mut self) -> Option<Received<T>> {
+        self.receiver.try_recv().ok()
+    }
+
+    /// How many messages are waiting.
+    pub fn len(&self) -> usize {
+        self.receiver.len()
+    }
+
+    /// Whether no message is waiting.
+    pub fn is_empty(&self) -> bool {
+        self.receiver.is_empty()
+    }
+}
+
+/// A callback subscription ([`Station::on`]). Dropping it unsubscribes.
+#[derive(Debug)]
+#[must_use = "dropping a listener unsubscribes it"]
+pub struct Listener {
+    _declarations: Vec<Declaration>,
+}
+
+/// Stations coming and going ([`Station::watch_presence`]). Dropping it stops watching.
+#[derive(Debug)]
+pub struct PresenceWatch {
+    receiver: mpsc::UnboundedReceiver<PresenceChange>,
+    _declaration: Declaration,
+}
+
+impl PresenceWatch {
+    /// The next change; `None` only if the transport went away.
+    pub async fn recv(&mut self) -> Option<PresenceChange> {
+        self.receiver.recv().await
+    }
+
+    /// The next change if one is waiting.
+    pub fn try_recv(&mut self) -> Option<PresenceChange> {
+        self.receiver.try_recv().ok()
+    }
+}
