@@ -1,0 +1,118 @@
+//! The station runtime on the memory bus: the simulator's path (virtual clock, seeded
+//! network emulation, replayable) and the wall-clock bus under tokio.
+
+mod support;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use coop::codec::CodecId;
+use coop::ids::{IntersectionId, StationId};
+use coop::keys::Scope;
+use coop::station::Station;
+use coop::transport::memory::{Loss, MemoryBus, Netem};
+use coop::{AckMcm, Cam, Mcm, Message};
+use support::{ack, cam, mcm, within};
+
+const MS: Duration = Duration::from_millis(1);
+
+async fn station_on(bus: &MemoryBus, id: u32, codec: CodecId) -> Station {
+    Station::builder("sim", StationId(id))
+        .codec(codec)
+        .transport(Arc::new(bus.endpoint()))
+        .build()
+        .await
+        .expect("a station on the bus")
+}
+
+/// Station 1 sends 2 000 CAMs, one per millisecond, over a lossy link; returns the
+/// generation times station 2 received, in order.
+async fn lossy_run(seed: u64) -> Vec<u16> {
+    let netem = Netem {
+        latency: 2 * MS,
+        jitter: MS,
+        loss: Loss::Random(0.2),
+        ..Netem::default()
+    };
+    let bus = MemoryBus::new(netem, seed).expect("netem");
+    let sender = station_on(&bus, 1, CodecId::Uper).await;
+    let receiver = station_on(&bus, 2, CodecId::Uper).await;
+    let mut cams = receiver.subscribe::<Cam>(Scope::Site).expect("sub");
+    let mut got = Vec::new();
+    for n in 0..2_000u16 {
+        bus.advance_to(MS * u32::from(n));
+        sender.publish(&Message::Cam(cam(1, n))).expect("publish");
+        while let Some(received) = cams.try_recv() {
+            assert!(
+                received.received_at >= MS * u32::from(received.message.generation_time.0) + 2 * MS
+            );
+            got.push(received.message.generation_time.0);
+        }
+    }
+    bus.advance_to(Duration::from_secs(5));
+    while let Some(received) = cams.try_recv() {
+        got.push(received.message.generation_time.0);
+    }
+    assert_eq!(receiver.stats().received, got.len() as u64);
+    got
+}
+
+#[tokio::test]
+async fn stations_on_a_virtual_clock_replay_exactly_from_a_seed() {
+    let first = lossy_run(2024).await;
+    let lost = 1.0 - first.len() as f64 / 2_000.0;
+    assert!((lost - 0.2).abs() < 0.03, "lost {lost}");
+    assert_eq!(first, lossy_run(2024).await);
+    assert_ne!(first, lossy_run(2025).await);
+}
+
+#[tokio::test]
+async fn a_reader_that_falls_behind_loses_the_excess_counted() {
+    let bus = MemoryBus::new(Netem::default(), 0).expect("netem");
+    let sender = station_on(&bus, 1, CodecId::Bincode).await;
+    let receiver = Station::builder("sim", StationId(2))
+        .transport(Arc::new(bus.endpoint()))
+        .queue_capacity(10)
+        .build()
+        .await
+        .expect("station");
+    let mut cams = receiver.subscribe::<Cam>(Scope::Site).expect("sub");
+    for n in 0..50 {
+        sender.publish(&Message::Cam(cam(1, n))).expect("publish");
+    }
+    bus.advance_to(MS);
+    let stats = receiver.stats();
+    assert_eq!((stats.received, stats.overflowed), (10, 40));
+    let kept: Vec<u16> = std::iter::from_fn(|| cams.try_recv())
+        .map(|r| r.message.generation_time.0)
+        .collect();
+    assert_eq!(kept, (0..10).collect::<Vec<_>>(), "the first ten, in order");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_mcm_answered_over_the_wall_clock_bus_takes_two_link_delays() {
+    let bus = MemoryBus::realtime(Netem::delay(15 * MS), 0).expect("netem");
+    let robot = station_on(&bus, 7, CodecId::Uper).await;
+    let beacon = station_on(&bus, 100, CodecId::Json).await;
+    let mut requests = beacon
+        .subscribe::<Mcm>(Scope::Intersection(IntersectionId(3)))
+        .expect("sub");
+    let mut answers = robot
+        .subscribe::<AckMcm>(Scope::AddressedTo(StationId(7)))
+        .expect("sub");
+    let started = tokio::time::Instant::now();
+    robot.publish(&Message::Mcm(mcm(7, 3, 1))).expect("publish");
+    let request = within("the request", requests.recv()).await.expect("open");
+    beacon
+        .publish(&Message::AckMcm(ack(
+            100,
+            7,
+            3,
+            request.message.request_id.0,
+        )))
+        .expect("publish");
+    let answer = within("the answer", answers.recv()).await.expect("open");
+    assert_eq!(answer.sender, StationId(100));
+    assert_eq!(answer.codec, CodecId::Json);
+    assert!(started.elapsed() >= 30 * MS, "{:?}", started.elapsed());
+}
