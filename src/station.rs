@@ -27,6 +27,7 @@
 //! # }
 //! ```
 
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -37,7 +38,7 @@ use coop_core::ids::StationId;
 use coop_core::keys::{KeyError, Scope, Selection, Site, Topic};
 use coop_core::message::{Message, MessageType};
 use coop_transport::{
-    Declaration, Delivery, Handler, PresenceEvent, QosClass, Transport, TransportError,
+    Declaration, Delivery, Handler, PresenceEvent, Publisher, QosClass, Transport, TransportError,
 };
 use tokio::sync::mpsc;
 
@@ -288,6 +289,7 @@ impl StationBuilder {
                 zenoh,
                 counters: Arc::default(),
                 presence: Mutex::new(presence),
+                publishers: Mutex::default(),
                 queue_capacity: self.queue_capacity,
                 hear_own: self.hear_own,
             }),
@@ -311,9 +313,13 @@ struct Inner {
     zenoh: Option<Arc<coop_transport::zenoh::ZenohTransport>>,
     counters: Arc<Counters>,
     presence: Mutex<Option<Declaration>>,
+    publishers: Mutex<HashMap<Topic, Arc<dyn Publisher>>>,
     queue_capacity: usize,
     hear_own: bool,
 }
+
+/// Publishers a station keeps declared: its CAM, CPM, MCM and ACK keys, and recent DENMs.
+const MAX_PUBLISHERS: usize = 64;
 
 impl std::fmt::Debug for Station {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -385,15 +391,36 @@ impl Station {
                 message: message.station_id(),
             });
         }
-        let key = Topic::of(message).key(&inner.site);
+        let publisher = self.publisher(Topic::of(message))?;
         let mut payload = Vec::with_capacity(64);
         inner.codec.encode_into(message, &mut payload);
-        let qos = QosClass::of(message.kind());
-        inner
-            .transport
-            .publish(&key, payload, inner.codec.id().content_type(), qos)?;
+        publisher.put(payload)?;
         inner.counters.published.fetch_add(1, Ordering::Relaxed);
         Ok(())
+    }
+
+    /// The publisher of a topic, declared the first time. The lock is not held while
+    /// publishing: a local subscriber's callback may publish in turn.
+    fn publisher(&self, topic: Topic) -> Result<Arc<dyn Publisher>, TransportError> {
+        let inner = &*self.inner;
+        let mut publishers = inner
+            .publishers
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        if let Some(publisher) = publishers.get(&topic) {
+            return Ok(Arc::clone(publisher));
+        }
+        if publishers.len() >= MAX_PUBLISHERS {
+            publishers.clear(); // DENM adds a topic per event: start over rather than grow
+        }
+        let qos = topic.kind().map_or(QosClass::Awareness, QosClass::of);
+        let publisher: Arc<dyn Publisher> = Arc::from(inner.transport.declare_publisher(
+            &topic.key(&inner.site),
+            inner.codec.id().content_type(),
+            qos,
+        )?);
+        publishers.insert(topic, Arc::clone(&publisher));
+        Ok(publisher)
     }
 
     /// Whether anyone would now receive a message on `topic` (Zenoh peers learn of each

@@ -57,11 +57,16 @@ pub struct Site(Arc<str>);
 impl Site {
     /// A site of this name; refused unless it is one plain key chunk (see [`KeyError::BadSite`]).
     pub fn new(name: &str) -> Result<Self, KeyError> {
-        let plain = |c: char| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.');
-        if name.is_empty() || name.len() > MAX_SITE_LEN || !name.chars().all(plain) {
+        if !Self::is_valid(name) {
             return Err(KeyError::BadSite(name.to_owned()));
         }
         Ok(Self(name.into()))
+    }
+
+    /// Whether `name` is a valid site name (without building a site).
+    pub fn is_valid(name: &str) -> bool {
+        let plain = |b: u8| b.is_ascii_alphanumeric() || matches!(b, b'_' | b'-' | b'.');
+        !name.is_empty() && name.len() <= MAX_SITE_LEN && name.bytes().all(plain)
     }
 
     /// The site's name.
@@ -255,7 +260,7 @@ impl Topic {
             .ok_or_else(|| KeyError::NotCoop(key.to_owned()))?;
         let mut chunks = rest.split('/');
         let site = chunks.next().unwrap_or_default();
-        if Site::new(site).is_err() {
+        if !Site::is_valid(site) {
             return Err(KeyError::BadSite(site.to_owned()));
         }
         let mut chunks = ChunkParser { key, chunks };
@@ -327,24 +332,33 @@ impl<'a> ChunkParser<'a> {
 
     /// The next chunk as a decimal number, without sign or leading zeros, so that every
     /// number has exactly one key.
-    fn number<N: std::str::FromStr, T>(
+    fn number<N: TryFrom<u64>, T>(
         &mut self,
         what: &'static str,
         make: impl FnOnce(N) -> T,
     ) -> Result<T, KeyError> {
         let chunk = self.chunks.next().unwrap_or_default();
-        let canonical = chunk.bytes().all(|b| b.is_ascii_digit())
-            && !chunk.is_empty()
-            && (chunk == "0" || !chunk.starts_with('0'));
-        match chunk.parse::<N>() {
-            Ok(n) if canonical => Ok(make(n)),
-            _ => Err(KeyError::BadNumber {
+        match canonical_decimal(chunk).and_then(|n| N::try_from(n).ok()) {
+            Some(n) => Ok(make(n)),
+            None => Err(KeyError::BadNumber {
                 key: self.key.to_owned(),
                 chunk: chunk.to_owned(),
                 what,
             }),
         }
     }
+}
+
+/// `chunk` as a number if it is written the one way: digits only, no leading zero.
+fn canonical_decimal(chunk: &str) -> Option<u64> {
+    let bytes = chunk.as_bytes();
+    if bytes.is_empty() || (bytes[0] == b'0' && bytes.len() > 1) {
+        return None;
+    }
+    bytes.iter().try_fold(0u64, |n, &b| {
+        let digit = b.checked_sub(b'0').filter(|d| *d <= 9)?;
+        n.checked_mul(10)?.checked_add(u64::from(digit))
+    })
 }
 
 /// Which stations' messages a selection covers.

@@ -104,16 +104,38 @@ impl std::fmt::Debug for Declaration {
     }
 }
 
+/// A publisher declared once for one key, encoding and class: what a station keeps for a
+/// key it publishes on again and again (its CAM key), so that each message costs only the
+/// put. Dropping it undeclares it.
+pub trait Publisher: Send + Sync {
+    /// Publishes `payload`.
+    fn put(&self, payload: Vec<u8>) -> Result<(), TransportError>;
+
+    /// The key it publishes on.
+    fn key(&self) -> &str;
+}
+
 /// Moves bytes between stations. Object safe: stations hold an `Arc<dyn Transport>`.
 pub trait Transport: Send + Sync {
-    /// Publishes `payload` on `key` (a key, not a pattern), tagged with `encoding`.
+    /// Declares a publisher on `key` (a key, not a pattern), whose messages are tagged with
+    /// `encoding` and carried as `qos` says.
+    fn declare_publisher(
+        &self,
+        key: &str,
+        encoding: &str,
+        qos: QosClass,
+    ) -> Result<Box<dyn Publisher>, TransportError>;
+
+    /// Publishes one `payload` on `key`, tagged with `encoding`.
     fn publish(
         &self,
         key: &str,
         payload: Vec<u8>,
         encoding: &str,
         qos: QosClass,
-    ) -> Result<(), TransportError>;
+    ) -> Result<(), TransportError> {
+        self.declare_publisher(key, encoding, qos)?.put(payload)
+    }
 
     /// Calls `handler` for every message published on a key that `key_expr` includes, this
     /// transport's own messages included, until the declaration is dropped.

@@ -233,7 +233,58 @@ impl EncodingText {
     }
 }
 
+/// A declared Zenoh publisher.
+struct ZenohPublisher {
+    publisher: Publisher<'static>,
+    key: String,
+}
+
+impl crate::Publisher for ZenohPublisher {
+    fn put(&self, payload: Vec<u8>) -> Result<(), TransportError> {
+        self.publisher
+            .put(ZBytes::from(payload))
+            .wait()
+            .map_err(backend_error)
+    }
+
+    fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+impl ZenohTransport {
+    fn declare(
+        &self,
+        key: &str,
+        encoding: &str,
+        qos: QosClass,
+    ) -> Result<Publisher<'static>, TransportError> {
+        validate_key(key)?;
+        self.session
+            .declare_publisher(key.to_owned())
+            .encoding(Encoding::from(encoding))
+            .priority(priority(qos))
+            .express(qos.express())
+            .congestion_control(self.congestion(qos))
+            .wait()
+            .map_err(backend_error)
+    }
+}
+
 impl Transport for ZenohTransport {
+    fn declare_publisher(
+        &self,
+        key: &str,
+        encoding: &str,
+        qos: QosClass,
+    ) -> Result<Box<dyn crate::Publisher>, TransportError> {
+        Ok(Box::new(ZenohPublisher {
+            publisher: self.declare(key, encoding, qos)?,
+            key: key.to_owned(),
+        }))
+    }
+
+    /// Keeps the publishers it declares, for keys published on again.
     fn publish(
         &self,
         key: &str,
@@ -243,19 +294,10 @@ impl Transport for ZenohTransport {
     ) -> Result<(), TransportError> {
         let mut publishers = self.lock_publishers();
         if !publishers.contains_key(key) {
-            validate_key(key)?;
             if publishers.len() >= MAX_CACHED_PUBLISHERS {
                 publishers.clear();
             }
-            let publisher = self
-                .session
-                .declare_publisher(key.to_owned())
-                .encoding(Encoding::from(encoding))
-                .priority(priority(qos))
-                .express(qos.express())
-                .congestion_control(self.congestion(qos))
-                .wait()
-                .map_err(backend_error)?;
+            let publisher = self.declare(key, encoding, qos)?;
             publishers.insert(key.to_owned(), (publisher, encoding.to_owned()));
         }
         let Some((publisher, declared_encoding)) = publishers.get(key) else {

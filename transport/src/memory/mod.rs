@@ -28,7 +28,7 @@ pub use netem::{Loss, Netem, NetemError};
 
 use crate::keyexpr::{includes, validate_expr, validate_key};
 use crate::{
-    Declaration, Delivery, Handler, PresenceEvent, PresenceHandler, QosClass, Transport,
+    Declaration, Delivery, Handler, PresenceEvent, PresenceHandler, Publisher, QosClass, Transport,
     TransportError,
 };
 
@@ -506,6 +506,97 @@ impl std::fmt::Debug for MemoryTransport {
     }
 }
 
+/// A publisher of an endpoint on one key.
+struct MemoryPublisher {
+    bus: MemoryBus,
+    from: EndpointId,
+    key: Arc<str>,
+    encoding: Arc<str>,
+}
+
+impl Publisher for MemoryPublisher {
+    fn put(&self, payload: Vec<u8>) -> Result<(), TransportError> {
+        send(
+            self.bus.shared(),
+            self.from,
+            &self.key,
+            payload,
+            &self.encoding,
+        )
+    }
+
+    fn key(&self) -> &str {
+        &self.key
+    }
+}
+
+/// Hands one message from endpoint `from` to the link of every endpoint that subscribes to
+/// its key.
+fn send(
+    shared: &Arc<Shared>,
+    from: EndpointId,
+    key: &Arc<str>,
+    payload: Vec<u8>,
+    encoding: &Arc<str>,
+) -> Result<(), TransportError> {
+    let mut state = lock(shared);
+    if !state.endpoint(from).is_some_and(|e| e.open) {
+        return Err(TransportError::Closed);
+    }
+    let sent_at = now(shared, &state);
+    let payload: Arc<[u8]> = payload.into();
+    state.stats.published += 1;
+    let receivers: Vec<EndpointId> = (0..state.endpoints.len() as u32)
+        .map(EndpointId)
+        .filter(|&to| {
+            state.endpoint(to).is_some_and(|e| {
+                e.open
+                    && e.subscriptions
+                        .iter()
+                        .any(|(_, expr, _)| includes(expr, key))
+            })
+        })
+        .collect();
+    let State {
+        netem,
+        links,
+        link_states,
+        rng,
+        ..
+    } = &mut *state;
+    let mut arrivals = Vec::with_capacity(receivers.len());
+    let mut lost = 0;
+    let mut duplicated = 0;
+    for to in receivers {
+        if to == from {
+            arrivals.push((to, Duration::ZERO)); // local delivery: no link
+            continue;
+        }
+        let link = links.get(&(from, to)).unwrap_or(netem);
+        let fate = link.fate(link_states.entry((from, to)).or_default(), rng);
+        lost += u64::from(fate.delays.is_empty());
+        duplicated += fate.delays.len().saturating_sub(1) as u64;
+        arrivals.extend(fate.delays.into_iter().map(|delay| (to, delay)));
+    }
+    state.stats.lost += lost;
+    state.stats.duplicated += duplicated;
+    for (to, delay) in arrivals {
+        let order = state.next_id();
+        state.queue.push(Pending {
+            at: sent_at + delay,
+            order,
+            from,
+            to,
+            key: Arc::clone(key),
+            payload: Arc::clone(&payload),
+            encoding: Arc::clone(encoding),
+        });
+    }
+    drop(state);
+    shared.wake.notify_all();
+    Ok(())
+}
+
 /// Undeclares a subscription, watch or token of an endpoint when dropped.
 struct Undeclare {
     shared: Weak<Shared>,
@@ -586,73 +677,19 @@ impl Drop for MemoryTransport {
 }
 
 impl Transport for MemoryTransport {
-    fn publish(
+    fn declare_publisher(
         &self,
         key: &str,
-        payload: Vec<u8>,
         encoding: &str,
         _qos: QosClass,
-    ) -> Result<(), TransportError> {
+    ) -> Result<Box<dyn Publisher>, TransportError> {
         validate_key(key)?;
-        let shared = self.shared();
-        let mut state = lock(shared);
-        if !state.endpoint(self.id).is_some_and(|e| e.open) {
-            return Err(TransportError::Closed);
-        }
-        let sent_at = now(shared, &state);
-        let key: Arc<str> = key.into();
-        let payload: Arc<[u8]> = payload.into();
-        let encoding: Arc<str> = encoding.into();
-        state.stats.published += 1;
-        let receivers: Vec<EndpointId> = (0..state.endpoints.len() as u32)
-            .map(EndpointId)
-            .filter(|&to| {
-                state.endpoint(to).is_some_and(|e| {
-                    e.open
-                        && e.subscriptions
-                            .iter()
-                            .any(|(_, expr, _)| includes(expr, &key))
-                })
-            })
-            .collect();
-        let State {
-            netem,
-            links,
-            link_states,
-            rng,
-            ..
-        } = &mut *state;
-        let mut arrivals = Vec::with_capacity(receivers.len());
-        let mut lost = 0;
-        let mut duplicated = 0;
-        for to in receivers {
-            if to == self.id {
-                arrivals.push((to, Duration::ZERO)); // local delivery: no link
-                continue;
-            }
-            let link = links.get(&(self.id, to)).unwrap_or(netem);
-            let fate = link.fate(link_states.entry((self.id, to)).or_default(), rng);
-            lost += u64::from(fate.delays.is_empty());
-            duplicated += fate.delays.len().saturating_sub(1) as u64;
-            arrivals.extend(fate.delays.into_iter().map(|delay| (to, delay)));
-        }
-        state.stats.lost += lost;
-        state.stats.duplicated += duplicated;
-        for (to, delay) in arrivals {
-            let order = state.next_id();
-            state.queue.push(Pending {
-                at: sent_at + delay,
-                order,
-                from: self.id,
-                to,
-                key: Arc::clone(&key),
-                payload: Arc::clone(&payload),
-                encoding: Arc::clone(&encoding),
-            });
-        }
-        drop(state);
-        shared.wake.notify_all();
-        Ok(())
+        Ok(Box::new(MemoryPublisher {
+            bus: self.bus.clone(),
+            from: self.id,
+            key: key.into(),
+            encoding: encoding.into(),
+        }))
     }
 
     fn subscribe(&self, key_expr: &str, handler: Handler) -> Result<Declaration, TransportError> {

@@ -1,0 +1,463 @@
+//! Typed coop traffic against raw Zenoh on the same two sessions (peers over TCP loopback,
+//! multicast off), printing each figure next to its reference and the ratio:
+//! - CAM throughput: `Station::publish` → `Station::on::<Cam>` callback (decoded, checked)
+//!   against `Publisher::put` → callback subscriber of bytes of the same size, both with
+//!   `CongestionControl::Block` so that nothing is dropped and every message counts;
+//! - the same through a queued subscription (`Station::subscribe` read by a tokio task);
+//! - MCM → ACK_MCM round trip, back to back and at 10 Hz, against a raw ping/pong with the
+//!   same sizes and the same priority and express flag.
+//!
+//! `cargo bench --bench pubsub` (add `-- --quick` for a short run).
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, mpsc};
+use std::time::{Duration, Instant};
+
+use coop::codec::{Codec, Uper};
+use coop::codes::{Direction, ManeuverPhase, StationType};
+use coop::ids::{EntryArm, IntersectionId, RequestId, StationId, TaskPriority, Urgency};
+use coop::keys::Scope;
+use coop::message::{Destinater, ManeuverContainer, Motion};
+use coop::nalgebra::Point2;
+use coop::position::Position;
+use coop::station::Station;
+use coop::transport::QosClass;
+use coop::transport::zenoh::{ZenohTransport, priority};
+use coop::units::{Acceleration, Eta, GenerationTime, Heading, Speed, YawRate};
+use coop::{AckMcm, Cam, Mcm, Message};
+use zenoh::Wait;
+use zenoh::qos::CongestionControl;
+
+type Error = Box<dyn std::error::Error + Send + Sync>;
+
+fn cam(station: u32, n: u16) -> Message {
+    Message::Cam(Cam {
+        station_id: StationId(station),
+        generation_time: GenerationTime(n),
+        station_type: StationType::Iav,
+        current_position: Position::from_metres(Point2::new(12.5, -3.25)).expect("position"),
+        motion: Some(Motion {
+            heading: Heading::from_radians(1.2).expect("heading"),
+            speed: Speed::from_metres_per_second(1.5).expect("speed"),
+            yaw_rate: YawRate::from_radians_per_second(0.1).expect("yaw rate"),
+            longitudinal_acceleration: Acceleration::from_metres_per_second_squared(0.2)
+                .expect("acceleration"),
+        }),
+    })
+}
+
+fn maneuver(intersection: u16) -> ManeuverContainer {
+    ManeuverContainer {
+        id_intersection: IntersectionId(intersection),
+        direction: Direction::Left,
+        entry_arm: EntryArm(2),
+    }
+}
+
+fn mcm(request: u16, intersection: u16) -> Message {
+    Message::Mcm(Mcm {
+        station_id: StationId(1),
+        generation_time: GenerationTime(request),
+        station_type: StationType::Iav,
+        current_position: Position::from_metres(Point2::new(4.0, 2.0)).expect("position"),
+        maneuver: maneuver(intersection),
+        request_id: RequestId(request),
+        phase: ManeuverPhase::Request,
+        eta: Eta::from_seconds(1.5).expect("eta"),
+        task_priority: TaskPriority(5),
+        urgency: Urgency(1),
+    })
+}
+
+fn ack(request: RequestId, intersection: u16) -> Message {
+    Message::AckMcm(AckMcm {
+        station_id: StationId(2),
+        generation_time: GenerationTime(request.0),
+        station_type: StationType::Beacon,
+        current_position: Position::from_metres(Point2::new(5.0, 5.0)).expect("position"),
+        destinater: Destinater {
+            station_type: StationType::Iav,
+            station_id: StationId(1),
+        },
+        maneuver: maneuver(intersection),
+        ack_mcm_response: true,
+        request_id: request,
+        reason: None,
+    })
+}
+
+/// Two peers joined over TCP loopback.
+async fn session_pair() -> Result<(zenoh::Session, zenoh::Session), Error> {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let endpoint = format!("[\"tcp/127.0.0.1:{port}\"]");
+    let config = |key: &str| -> Result<zenoh::Config, Error> {
+        let mut config = zenoh::Config::default();
+        config.insert_json5("mode", "\"peer\"")?;
+        config.insert_json5("scouting/multicast/enabled", "false")?;
+        config.insert_json5(key, &endpoint)?;
+        Ok(config)
+    };
+    let a = zenoh::open(config("listen/endpoints")?).await?;
+    let b = zenoh::open(config("connect/endpoints")?).await?;
+    Ok((a, b))
+}
+
+async fn wait_matching(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), Error> {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !publisher.matching_status().await?.matching() {
+        if Instant::now() > deadline {
+            return Err("no subscriber matched within 10 s".into());
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    Ok(())
+}
+
+async fn wait_count(what: &str, count: &AtomicU64, target: u64) -> Result<(), Error> {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while count.load(Ordering::Acquire) < target {
+        if Instant::now() > deadline {
+            let got = count.load(Ordering::Acquire);
+            return Err(format!("{what}: {got} of {target} arrived").into());
+        }
+        tokio::time::sleep(Duration::from_micros(200)).await;
+    }
+    Ok(())
+}
+
+/// Raw Zenoh: messages per second from put to a counting callback.
+async fn raw_throughput(
+    a: &zenoh::Session,
+    b: &zenoh::Session,
+    size: usize,
+    n: u64,
+    round: usize,
+    encoding: Option<&str>,
+) -> Result<f64, Error> {
+    // A key of its own per round: a publisher could otherwise match the subscriber of the
+    // round before, whose undeclaration is still on its way, and start too early.
+    let key = format!("bench/raw/cam/{round}/{}", encoding.is_some());
+    let count = Arc::new(AtomicU64::new(0));
+    let counter = Arc::clone(&count);
+    let _subscriber = b
+        .declare_subscriber(key.clone())
+        .callback(move |sample| {
+            // Touch the bytes, as a decoder would have to.
+            std::hint::black_box(sample.payload().to_bytes().len());
+            counter.fetch_add(1, Ordering::Release);
+        })
+        .await?;
+    let publisher = a
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Block);
+    let publisher = match encoding {
+        Some(encoding) => publisher.encoding(zenoh::bytes::Encoding::from(encoding)),
+        None => publisher,
+    }
+    .await?;
+    wait_matching(&publisher).await?;
+    let payload = vec![0x5a_u8; size];
+    let started = Instant::now();
+    for _ in 0..n {
+        publisher.put(payload.clone()).wait()?;
+    }
+    wait_count("raw", &count, n).await?;
+    Ok(n as f64 / started.elapsed().as_secs_f64())
+}
+
+/// A station on an existing session; its queues hold a whole run, so that the queued
+/// reader measures speed, not the queue's size.
+async fn station(
+    session: &zenoh::Session,
+    id: u32,
+    queue: usize,
+    block: bool,
+) -> Result<Station, Error> {
+    let transport = ZenohTransport::from_session(session.clone(), block);
+    Ok(Station::builder("bench", StationId(id))
+        .transport(Arc::new(transport))
+        .announce(false)
+        .queue_capacity(queue)
+        .build()
+        .await?)
+}
+
+/// Typed coop: CAMs per second from `publish` to a callback that gets them decoded.
+async fn typed_throughput(
+    sender: &Station,
+    receiver: &Station,
+    n: u64,
+    queued: bool,
+) -> Result<f64, Error> {
+    let count = Arc::new(AtomicU64::new(0));
+    let counter = Arc::clone(&count);
+    let (_listener, reader) = if queued {
+        let mut subscription = receiver.subscribe::<Cam>(Scope::Station(sender.id()))?;
+        let reader = tokio::spawn(async move {
+            while let Some(cam) = subscription.recv().await {
+                std::hint::black_box(cam.message.generation_time);
+                counter.fetch_add(1, Ordering::Release);
+            }
+        });
+        (None, Some(reader))
+    } else {
+        let listener = receiver.on::<Cam, _>(Scope::Station(sender.id()), move |cam| {
+            std::hint::black_box(cam.message.generation_time);
+            counter.fetch_add(1, Ordering::Release);
+        })?;
+        (Some(listener), None)
+    };
+    let probe = cam(sender.id().0, 0);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !sender.has_subscribers(&coop::keys::Topic::of(&probe))? {
+        if Instant::now() > deadline {
+            return Err("no typed subscriber matched".into());
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
+    let started = Instant::now();
+    for i in 0..n {
+        sender.publish(&messages[(i % 1024) as usize])?;
+    }
+    wait_count(if queued { "queued" } else { "callback" }, &count, n).await?;
+    let rate = n as f64 / started.elapsed().as_secs_f64();
+    if let Some(reader) = reader {
+        reader.abort();
+    }
+    if receiver.stats().overflowed > 0 {
+        return Err("the queued reader fell behind and lost messages".into());
+    }
+    Ok(rate)
+}
+
+/// Round-trip times in microseconds, sorted.
+struct Rtts(Vec<f64>);
+
+impl Rtts {
+    fn quantile(&self, q: f64) -> f64 {
+        let index = ((self.0.len() - 1) as f64 * q).round() as usize;
+        self.0[index]
+    }
+}
+
+async fn pace(interval: Option<Duration>, started: Instant) {
+    if let Some(interval) = interval {
+        let next = started + interval;
+        tokio::time::sleep_until(next.into()).await;
+    }
+}
+
+/// Raw Zenoh ping/pong with the bytes and QoS of an MCM and its ACK.
+async fn raw_round_trips(
+    a: &zenoh::Session,
+    b: &zenoh::Session,
+    sizes: (usize, usize),
+    n: usize,
+    interval: Option<Duration>,
+    round: usize,
+) -> Result<Rtts, Error> {
+    let qos = QosClass::Negotiation;
+    let (ping, pong) = (
+        format!("bench/raw/ping/{round}"),
+        format!("bench/raw/pong/{round}"),
+    );
+    let ponger = b
+        .declare_publisher(pong.clone())
+        .priority(priority(qos))
+        .express(true)
+        .await?;
+    let pong_payload = vec![0xa5_u8; sizes.1];
+    let _echo = b
+        .declare_subscriber(ping.clone())
+        .callback(move |sample| {
+            std::hint::black_box(sample.payload().to_bytes().len());
+            let _ = ponger.put(pong_payload.clone()).wait();
+        })
+        .await?;
+    let (sender, pongs) = mpsc::sync_channel(1);
+    let _pongs = a
+        .declare_subscriber(pong)
+        .callback(move |sample| {
+            std::hint::black_box(sample.payload().to_bytes().len());
+            let _ = sender.try_send(());
+        })
+        .await?;
+    let pinger = a
+        .declare_publisher(ping)
+        .priority(priority(qos))
+        .express(true)
+        .await?;
+    wait_matching(&pinger).await?;
+    let ping_payload = vec![0x3c_u8; sizes.0];
+    // Warm up the path (first puts resolve routes).
+    for _ in 0..50 {
+        pinger.put(ping_payload.clone()).await?;
+        pongs.recv_timeout(Duration::from_secs(5))?;
+    }
+    let mut rtts = Vec::with_capacity(n);
+    for _ in 0..n {
+        let started = Instant::now();
+        pinger.put(ping_payload.clone()).await?;
+        tokio::task::block_in_place(|| pongs.recv_timeout(Duration::from_secs(5)))?;
+        rtts.push(started.elapsed().as_secs_f64() * 1e6);
+        pace(interval, started).await;
+    }
+    rtts.sort_by(f64::total_cmp);
+    Ok(Rtts(rtts))
+}
+
+/// coop: the robot publishes an MCM, the beacon's callback answers with an ACK_MCM, the
+/// robot's callback gets it, both decoded and checked.
+async fn typed_round_trips(
+    robot: &Station,
+    beacon: &Station,
+    n: usize,
+    interval: Option<Duration>,
+    intersection: u16,
+) -> Result<Rtts, Error> {
+    let answering = beacon.clone();
+    let scope = Scope::Intersection(IntersectionId(intersection));
+    let _beacon = beacon.on::<Mcm, _>(scope, move |mcm| {
+        let _ = answering.publish(&ack(mcm.message.request_id, intersection));
+    })?;
+    let (sender, answers) = mpsc::sync_channel(1);
+    let _robot = robot.on::<AckMcm, _>(Scope::AddressedTo(robot.id()), move |ack| {
+        let _ = sender.try_send(ack.message.request_id);
+    })?;
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !robot.has_subscribers(&coop::keys::Topic::of(&mcm(0, intersection)))?
+        || !beacon.has_subscribers(&coop::keys::Topic::of(&ack(RequestId(0), intersection)))?
+    {
+        if Instant::now() > deadline {
+            return Err("the stations never matched".into());
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    let requests: Vec<Message> = (0..=u16::MAX).map(|r| mcm(r, intersection)).collect();
+    for request in &requests[..50] {
+        robot.publish(request)?;
+        answers.recv_timeout(Duration::from_secs(5))?;
+    }
+    let mut rtts = Vec::with_capacity(n);
+    for i in 0..n {
+        let request = &requests[(i + 50) % requests.len()];
+        let started = Instant::now();
+        robot.publish(request)?;
+        let answer = tokio::task::block_in_place(|| answers.recv_timeout(Duration::from_secs(5)))?;
+        rtts.push(started.elapsed().as_secs_f64() * 1e6);
+        if let Message::Mcm(m) = request {
+            assert_eq!(answer, m.request_id, "the answer to this request");
+        }
+        pace(interval, started).await;
+    }
+    rtts.sort_by(f64::total_cmp);
+    Ok(Rtts(rtts))
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
+}
+
+fn machine_line() -> String {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let model = cpuinfo
+        .lines()
+        .find_map(|line| line.strip_prefix("model name"))
+        .map(|rest| rest.trim_start_matches([' ', '\t', ':']).to_owned())
+        .unwrap_or_else(|| "unknown CPU".to_owned());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!(
+        "{model}, {cores} cores; zenoh 1.10.2, coop {}",
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() -> Result<(), Error> {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let (n, rounds, rtt_n, slow_n) = if quick {
+        (100_000, 3, 600, 30)
+    } else {
+        (500_000, 5, 5_000, 100)
+    };
+    println!("machine: {}", machine_line());
+    let (a, b) = session_pair().await?;
+    let receiver = station(&b, 2, n as usize, true).await?;
+    let cam_size = Uper.encode(&cam(100, 0)).len();
+
+    let (mut raw, mut typed, mut queued) = (Vec::new(), Vec::new(), Vec::new());
+    let mut raw_encoded = Vec::new();
+    let content_type = coop::codec::CodecId::Uper.content_type();
+    for round in 0..rounds {
+        // A sender of its own per measurement, for the same reason as the raw keys.
+        let sender = |id| station(&a, id, 1, true);
+        let id = 100 + 2 * round as u32;
+        raw.push(raw_throughput(&a, &b, cam_size, n, round, None).await?);
+        raw_encoded.push(raw_throughput(&a, &b, cam_size, n, round, Some(content_type)).await?);
+        typed.push(typed_throughput(&sender(id).await?, &receiver, n, false).await?);
+        queued.push(typed_throughput(&sender(id + 1).await?, &receiver, n, true).await?);
+    }
+    let (raw, typed, queued) = (median(raw), median(typed), median(queued));
+    let raw_encoded = median(raw_encoded);
+    println!(
+        "\nCAM throughput, {cam_size} B UPER, {n} messages, median of {rounds} rounds (msg/s):"
+    );
+    println!("  raw zenoh put → callback     {raw:>12.0}");
+    println!(
+        "  the same, with coop's Encoding {raw_encoded:>10.0}   ratio {:.2}×",
+        raw_encoded / raw
+    );
+    println!(
+        "  coop publish → on::<Cam>     {typed:>12.0}   ratio {:.2}×",
+        typed / raw
+    );
+    println!(
+        "  coop publish → subscribe     {queued:>12.0}   ratio {:.2}×",
+        queued / raw
+    );
+
+    // Round trips with Zenoh's default congestion control (drop), as the raw ping/pong.
+    let robot = station(&a, 1, 16, false).await?;
+    let beacon = station(&b, 2, 16, false).await?;
+    let sizes = (
+        Uper.encode(&mcm(0, 10)).len(),
+        Uper.encode(&ack(RequestId(0), 10)).len(),
+    );
+    for (label, count, interval) in [
+        ("back to back", rtt_n, None),
+        ("at 10 Hz", slow_n, Some(Duration::from_millis(100))),
+    ] {
+        // Alternate the two in rounds, so that both see the same machine.
+        let (mut raw, mut typed) = (Vec::new(), Vec::new());
+        for round in 0..rounds {
+            let per_round = count / rounds;
+            let raw_round = raw_round_trips(&a, &b, sizes, per_round, interval, round);
+            raw.extend(raw_round.await?.0);
+            let intersection = 10 + round as u16 + if interval.is_some() { 100 } else { 0 };
+            let typed_round = typed_round_trips(&robot, &beacon, per_round, interval, intersection);
+            typed.extend(typed_round.await?.0);
+        }
+        raw.sort_by(f64::total_cmp);
+        typed.sort_by(f64::total_cmp);
+        let (raw, typed) = (Rtts(raw), Rtts(typed));
+        println!(
+            "\nMCM ({} B) → ACK_MCM ({} B) round trip {label}, {} samples each (µs):",
+            sizes.0,
+            sizes.1,
+            raw.0.len()
+        );
+        for (name, q) in [("p50", 0.5), ("p90", 0.9), ("p99", 0.99)] {
+            println!(
+                "  {name}: raw ping/pong {:>8.1}   coop {:>8.1}   ratio {:.2}×",
+                raw.quantile(q),
+                typed.quantile(q),
+                typed.quantile(q) / raw.quantile(q)
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,163 @@
+//! `coop pub` and `coop spy` as processes, peers on loopback with multicast off.
+
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const MCM: &str = r#"{"station_id":2,"generation_time":45691,"station_type":"iav","current_position":{"x":4.2,"y":-1.35},"maneuver":{"id_intersection":1,"direction":"straight","entry_arm":2},"request_id":1,"phase":"request","eta":4.5,"task_priority":3,"urgency":0}"#;
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+fn coop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_coop"))
+}
+
+fn spawn_spy(port: u16, extra: &[&str]) -> Child {
+    coop()
+        .args([
+            "spy",
+            "--no-multicast",
+            "--listen",
+            &format!("tcp/127.0.0.1:{port}"),
+        ])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("coop spy starts")
+}
+
+fn publish(port: u16, args: &[&str]) -> Output {
+    coop()
+        .arg("pub")
+        .args(args)
+        .args([
+            "--no-multicast",
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+        ])
+        .output()
+        .expect("coop pub runs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[test]
+fn spy_prints_what_pub_publishes_in_every_codec() {
+    for codec in ["uper", "bincode", "json"] {
+        let port = free_port();
+        let spy = spawn_spy(
+            port,
+            &[
+                "--json",
+                "--count",
+                "3",
+                "--timeout",
+                "20",
+                "--site",
+                "plant",
+            ],
+        );
+        let published = publish(
+            port,
+            &[
+                "mcm", "--json", MCM, "--codec", codec, "--count", "3", "--rate", "100", "--site",
+                "plant",
+            ],
+        );
+        assert!(published.status.success(), "{}", text(&published.stderr));
+        let spied = spy.wait_with_output().expect("spy ends");
+        assert!(spied.status.success(), "{codec}: {}", text(&spied.stderr));
+        let lines: Vec<serde_json::Value> = text(&spied.stdout)
+            .lines()
+            .map(|line| serde_json::from_str(line).expect("a JSON line"))
+            .collect();
+        let messages: Vec<&serde_json::Value> = lines
+            .iter()
+            .filter(|l| l.get("message").is_some())
+            .collect();
+        assert_eq!(messages.len(), 3, "{codec}: {lines:?}");
+        for line in &messages {
+            assert_eq!(line["key"], "coop/v1/plant/intersection/1/mcm/2");
+            assert_eq!(line["codec"], codec);
+            assert_eq!(line["message"]["type"], "mcm");
+            assert_eq!(line["message"]["request_id"], 1);
+            assert_eq!(line["message"]["eta"], 4.5);
+        }
+        // The publisher's presence token is seen too.
+        assert!(
+            lines
+                .iter()
+                .any(|l| l["presence"] == "alive" && l["station_id"] == 2),
+            "{lines:?}"
+        );
+        assert!(text(&spied.stderr).contains("3 messages, 0 refused"));
+    }
+}
+
+#[test]
+fn spy_prints_one_line_per_message_with_a_summary() {
+    let port = free_port();
+    let spy = spawn_spy(port, &["--count", "1", "--timeout", "20"]);
+    let published = publish(port, &["mcm", "--json", MCM]);
+    assert!(published.status.success(), "{}", text(&published.stderr));
+    let spied = spy.wait_with_output().expect("spy ends");
+    assert!(spied.status.success(), "{}", text(&spied.stderr));
+    let out = text(&spied.stdout);
+    let line = out
+        .lines()
+        .find(|l| l.contains(" MCM "))
+        .expect("an MCM line");
+    assert!(
+        line.contains("coop/v1/default/intersection/1/mcm/2 MCM station 2 uper"),
+        "{line}"
+    );
+    assert!(
+        line.contains("request request 1 at intersection 1 from arm 2 going straight"),
+        "{line}"
+    );
+}
+
+#[test]
+fn spy_fails_when_fewer_messages_than_count_come_in_time() {
+    let started = Instant::now();
+    let spied = spawn_spy(free_port(), &["--count", "1", "--timeout", "1"])
+        .wait_with_output()
+        .expect("spy ends");
+    assert!(!spied.status.success());
+    assert!(
+        text(&spied.stderr).contains("timed out: 0 of 1 messages"),
+        "{}",
+        text(&spied.stderr)
+    );
+    assert!(started.elapsed() < Duration::from_secs(15));
+    // Without --count a timeout is the normal end.
+    let spied = spawn_spy(free_port(), &["--timeout", "0.5"])
+        .wait_with_output()
+        .expect("spy ends");
+    assert!(spied.status.success(), "{}", text(&spied.stderr));
+}
+
+#[test]
+fn pub_refuses_bad_messages_and_options_before_joining() {
+    let port = free_port();
+    let cases: [(&[&str], &str); 5] = [
+        (&["mcm", "--json", "{not json"], "--json"),
+        (&["cam", "--json", MCM], "--json"),
+        (&["mcm", "--json", &MCM.replace("4.5", "4000")], "eta"),
+        (&["mcm", "--json", MCM, "--rate", "0"], "--rate 0"),
+        (&["mcm", "--json", MCM, "--site", "a/b"], "site"),
+    ];
+    for (args, expected) in cases {
+        let output = publish(port, args);
+        assert!(!output.status.success(), "{args:?}");
+        let error = text(&output.stderr);
+        assert!(error.contains(expected), "{args:?}: {error}");
+    }
+}
