@@ -4,6 +4,9 @@
 //!   against `Publisher::put` → callback subscriber of bytes of the same size, both with
 //!   `CongestionControl::Block` so that nothing is dropped and every message counts;
 //! - the same through a queued subscription (`Station::subscribe` read by a tokio task);
+//! - the same to a site-wide subscriber, whose key expression has a wildcard, against a raw
+//!   subscriber with a wildcard (Zenoh routes such samples anew each time, which costs more
+//!   than everything coop does);
 //! - MCM → ACK_MCM round trip, back to back and at 10 Hz, against a raw ping/pong with the
 //!   same sizes and the same priority and express flag.
 //!
@@ -135,14 +138,20 @@ async fn raw_throughput(
     n: u64,
     round: usize,
     encoding: Option<&str>,
+    wildcard: bool,
 ) -> Result<f64, Error> {
     // A key of its own per round: a publisher could otherwise match the subscriber of the
     // round before, whose undeclaration is still on its way, and start too early.
-    let key = format!("bench/raw/cam/{round}/{}", encoding.is_some());
+    let key = format!("bench/raw/{round}/{}/{wildcard}/cam", encoding.is_some());
+    let key_expr = if wildcard {
+        format!("bench/raw/{round}/{}/{wildcard}/*", encoding.is_some())
+    } else {
+        key.clone()
+    };
     let count = Arc::new(AtomicU64::new(0));
     let counter = Arc::clone(&count);
     let _subscriber = b
-        .declare_subscriber(key.clone())
+        .declare_subscriber(key_expr)
         .callback(move |sample| {
             // Touch the bytes, as a decoder would have to.
             std::hint::black_box(sample.payload().to_bytes().len());
@@ -190,11 +199,12 @@ async fn typed_throughput(
     receiver: &Station,
     n: u64,
     queued: bool,
+    scope: Scope,
 ) -> Result<f64, Error> {
     let count = Arc::new(AtomicU64::new(0));
     let counter = Arc::clone(&count);
     let (_listener, reader) = if queued {
-        let mut subscription = receiver.subscribe::<Cam>(Scope::Station(sender.id()))?;
+        let mut subscription = receiver.subscribe::<Cam>(scope)?;
         let reader = tokio::spawn(async move {
             while let Some(cam) = subscription.recv().await {
                 std::hint::black_box(cam.message.generation_time);
@@ -203,7 +213,7 @@ async fn typed_throughput(
         });
         (None, Some(reader))
     } else {
-        let listener = receiver.on::<Cam, _>(Scope::Station(sender.id()), move |cam| {
+        let listener = receiver.on::<Cam, _>(scope, move |cam| {
             std::hint::black_box(cam.message.generation_time);
             counter.fetch_add(1, Ordering::Release);
         })?;
@@ -391,18 +401,28 @@ async fn main() -> Result<(), Error> {
 
     let (mut raw, mut typed, mut queued) = (Vec::new(), Vec::new(), Vec::new());
     let mut raw_encoded = Vec::new();
+    let (mut raw_wildcard, mut typed_site) = (Vec::new(), Vec::new());
     let content_type = coop::codec::CodecId::Uper.content_type();
     for round in 0..rounds {
         // A sender of its own per measurement, for the same reason as the raw keys.
         let sender = |id| station(&a, id, 1, true);
-        let id = 100 + 2 * round as u32;
-        raw.push(raw_throughput(&a, &b, cam_size, n, round, None).await?);
-        raw_encoded.push(raw_throughput(&a, &b, cam_size, n, round, Some(content_type)).await?);
-        typed.push(typed_throughput(&sender(id).await?, &receiver, n, false).await?);
-        queued.push(typed_throughput(&sender(id + 1).await?, &receiver, n, true).await?);
+        let id = 100 + 3 * round as u32;
+        let exact = |id| Scope::Station(StationId(id));
+        raw.push(raw_throughput(&a, &b, cam_size, n, round, None, false).await?);
+        raw_encoded
+            .push(raw_throughput(&a, &b, cam_size, n, round, Some(content_type), false).await?);
+        typed.push(typed_throughput(&sender(id).await?, &receiver, n, false, exact(id)).await?);
+        let queued_sender = sender(id + 1).await?;
+        queued.push(typed_throughput(&queued_sender, &receiver, n, true, exact(id + 1)).await?);
+        drop(queued_sender);
+        raw_wildcard.push(raw_throughput(&a, &b, cam_size, n / 4, round, None, true).await?);
+        let site_sender = sender(id + 2).await?;
+        typed_site
+            .push(typed_throughput(&site_sender, &receiver, n / 4, false, Scope::Site).await?);
     }
     let (raw, typed, queued) = (median(raw), median(typed), median(queued));
     let raw_encoded = median(raw_encoded);
+    let (raw_wildcard, typed_site) = (median(raw_wildcard), median(typed_site));
     println!(
         "\nCAM throughput, {cam_size} B UPER, {n} messages, median of {rounds} rounds (msg/s):"
     );
@@ -418,6 +438,15 @@ async fn main() -> Result<(), Error> {
     println!(
         "  coop publish → subscribe     {queued:>12.0}   ratio {:.2}×",
         queued / raw
+    );
+    println!(
+        "\nCAM throughput to a site-wide subscriber (a wildcard), {} messages (msg/s):",
+        n / 4
+    );
+    println!("  raw zenoh put → callback on …/*  {raw_wildcard:>8.0}");
+    println!(
+        "  coop publish → on::<Cam>(Site)   {typed_site:>8.0}   ratio {:.2}×",
+        typed_site / raw_wildcard
     );
 
     // Round trips with Zenoh's default congestion control (drop), as the raw ping/pong.

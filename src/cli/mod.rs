@@ -57,9 +57,11 @@ enum CliError {
     #[error("the demo scene: {0}")]
     Scene(#[from] coop::RangeError),
     /// An option's value is refused.
+    #[cfg(feature = "zenoh")]
     #[error("{0}")]
     Usage(String),
     /// Fewer messages came than --count asked for.
+    #[cfg(feature = "zenoh")]
     #[error("timed out: {0}")]
     Timeout(String),
     /// The station could not start.
