@@ -161,3 +161,64 @@ fn pub_refuses_bad_messages_and_options_before_joining() {
         assert!(error.contains(expected), "{args:?}: {error}");
     }
 }
+
+/// A Zenoh configuration file (JSON5) for a peer that listens on loopback only and finds
+/// others by multicast scouting on the loopback interface: the LAN default, kept on lo.
+fn multicast_on_loopback_config(dir: &std::path::Path) -> std::path::PathBuf {
+    let path = dir.join("zenoh-multicast-lo.json5");
+    std::fs::write(
+        &path,
+        r#"{
+  // peers discover each other by multicast, as on a LAN, but only on lo
+  mode: "peer",
+  listen: { endpoints: ["tcp/127.0.0.1:0"] },
+  scouting: { multicast: { enabled: true, interface: "lo" } },
+}"#,
+    )
+    .expect("write the config");
+    path
+}
+
+#[test]
+fn peers_configured_by_a_json5_file_find_each_other_by_multicast_scouting() {
+    let dir = std::env::temp_dir().join(format!("coop-mc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let config = multicast_on_loopback_config(&dir);
+    let config = config.to_str().expect("a UTF-8 path");
+    // A site of its own, so that no other peer found by scouting can interfere.
+    let site = format!("mc-{}", std::process::id());
+    let spy = coop()
+        .args(["spy", "--site", &site, "--count", "1", "--timeout", "20", "--zenoh-config", config])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spy starts");
+    let published = coop()
+        .args(["pub", "mcm", "--json", MCM, "--site", &site, "--wait", "10", "--zenoh-config", config])
+        .output()
+        .expect("pub runs");
+    assert!(published.status.success(), "{}", text(&published.stderr));
+    assert!(!text(&published.stderr).contains("no subscriber"), "{}", text(&published.stderr));
+    let spied = spy.wait_with_output().expect("spy ends");
+    assert!(spied.status.success(), "{}", text(&spied.stderr));
+    assert!(text(&spied.stdout).contains(&format!("coop/v1/{site}/intersection/1/mcm/2 MCM")));
+    std::fs::remove_dir_all(&dir).expect("clean up");
+}
+
+#[test]
+fn a_missing_or_broken_zenoh_config_file_is_a_clear_error() {
+    let dir = std::env::temp_dir().join(format!("coop-badcfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let broken = dir.join("broken.json5");
+    std::fs::write(&broken, "{ mode: ").expect("write");
+    for file in [dir.join("missing.json5"), broken] {
+        let output = coop()
+            .args(["spy", "--timeout", "1", "--zenoh-config", file.to_str().expect("path")])
+            .output()
+            .expect("spy runs");
+        assert!(!output.status.success());
+        let error = text(&output.stderr);
+        assert!(error.contains("configuration") && error.contains(file.to_str().expect("path")), "{error}");
+    }
+    std::fs::remove_dir_all(&dir).expect("clean up");
+}
