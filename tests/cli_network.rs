@@ -188,17 +188,42 @@ fn peers_configured_by_a_json5_file_find_each_other_by_multicast_scouting() {
     // A site of its own, so that no other peer found by scouting can interfere.
     let site = format!("mc-{}", std::process::id());
     let spy = coop()
-        .args(["spy", "--site", &site, "--count", "1", "--timeout", "20", "--zenoh-config", config])
+        .args([
+            "spy",
+            "--site",
+            &site,
+            "--count",
+            "1",
+            "--timeout",
+            "20",
+            "--zenoh-config",
+            config,
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("spy starts");
     let published = coop()
-        .args(["pub", "mcm", "--json", MCM, "--site", &site, "--wait", "10", "--zenoh-config", config])
+        .args([
+            "pub",
+            "mcm",
+            "--json",
+            MCM,
+            "--site",
+            &site,
+            "--wait",
+            "10",
+            "--zenoh-config",
+            config,
+        ])
         .output()
         .expect("pub runs");
     assert!(published.status.success(), "{}", text(&published.stderr));
-    assert!(!text(&published.stderr).contains("no subscriber"), "{}", text(&published.stderr));
+    assert!(
+        !text(&published.stderr).contains("no subscriber"),
+        "{}",
+        text(&published.stderr)
+    );
     let spied = spy.wait_with_output().expect("spy ends");
     assert!(spied.status.success(), "{}", text(&spied.stderr));
     assert!(text(&spied.stdout).contains(&format!("coop/v1/{site}/intersection/1/mcm/2 MCM")));
@@ -213,12 +238,21 @@ fn a_missing_or_broken_zenoh_config_file_is_a_clear_error() {
     std::fs::write(&broken, "{ mode: ").expect("write");
     for file in [dir.join("missing.json5"), broken] {
         let output = coop()
-            .args(["spy", "--timeout", "1", "--zenoh-config", file.to_str().expect("path")])
+            .args([
+                "spy",
+                "--timeout",
+                "1",
+                "--zenoh-config",
+                file.to_str().expect("path"),
+            ])
             .output()
             .expect("spy runs");
         assert!(!output.status.success());
         let error = text(&output.stderr);
-        assert!(error.contains("configuration") && error.contains(file.to_str().expect("path")), "{error}");
+        assert!(
+            error.contains("configuration") && error.contains(file.to_str().expect("path")),
+            "{error}"
+        );
     }
     std::fs::remove_dir_all(&dir).expect("clean up");
 }

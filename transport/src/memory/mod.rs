@@ -334,12 +334,11 @@ fn deliver_due(shared: &Shared, limit: Duration) -> u64 {
                 state.now = state.now.max(pending.at);
             }
             let (from, to) = (pending.from, pending.to);
-            let reachable = state.endpoint(to).is_some_and(|e| e.open)
-                && (from == to || state.group(from) == state.group(to));
-            if !reachable {
-                if state.endpoint(to).is_some_and(|e| e.open) {
-                    state.stats.partitioned += 1;
-                }
+            if !state.endpoint(to).is_some_and(|e| e.open) {
+                continue; // closed since: nobody to hand it to
+            }
+            if from != to && state.group(from) != state.group(to) {
+                state.stats.partitioned += 1; // cut while in flight
                 continue;
             }
             let handlers: Vec<Handler> = state
@@ -400,6 +399,14 @@ fn report_presence(calls: PresenceCalls) {
 impl State {
     fn endpoint(&self, id: EndpointId) -> Option<&Endpoint> {
         self.endpoints.get(id.0 as usize)
+    }
+
+    /// The endpoint, if it is still open.
+    fn open_endpoint(&mut self, id: EndpointId) -> Result<&mut Endpoint, TransportError> {
+        self.endpoints
+            .get_mut(id.0 as usize)
+            .filter(|e| e.open)
+            .ok_or(TransportError::Closed)
     }
 
     fn group(&self, id: EndpointId) -> Option<u32> {
@@ -540,9 +547,7 @@ fn send(
     encoding: &Arc<str>,
 ) -> Result<(), TransportError> {
     let mut state = lock(shared);
-    if !state.endpoint(from).is_some_and(|e| e.open) {
-        return Err(TransportError::Closed);
-    }
+    state.open_endpoint(from)?;
     let sent_at = now(shared, &state);
     let payload: Arc<[u8]> = payload.into();
     state.stats.published += 1;
@@ -696,12 +701,8 @@ impl Transport for MemoryTransport {
         validate_expr(key_expr)?;
         let mut state = lock(self.shared());
         let id = state.next_id();
-        let endpoint = state
-            .endpoints
-            .get_mut(self.id.0 as usize)
-            .filter(|e| e.open)
-            .ok_or(TransportError::Closed)?;
-        endpoint
+        state
+            .open_endpoint(self.id)?
             .subscriptions
             .push((id, key_expr.to_owned(), handler));
         Ok(self.declaration(Declared::Subscription(id)))
@@ -711,9 +712,7 @@ impl Transport for MemoryTransport {
         validate_key(key)?;
         let calls = {
             let mut state = lock(self.shared());
-            if !state.endpoint(self.id).is_some_and(|e| e.open) {
-                return Err(TransportError::Closed);
-            }
+            state.open_endpoint(self.id)?;
             let before = state.presence_pairs();
             let id = state.next_id();
             state.tokens.insert(
@@ -739,12 +738,10 @@ impl Transport for MemoryTransport {
             let mut state = lock(self.shared());
             let before = state.presence_pairs();
             let id = state.next_id();
-            let endpoint = state
-                .endpoints
-                .get_mut(self.id.0 as usize)
-                .filter(|e| e.open)
-                .ok_or(TransportError::Closed)?;
-            endpoint.watches.push((id, key_expr.to_owned(), handler));
+            state
+                .open_endpoint(self.id)?
+                .watches
+                .push((id, key_expr.to_owned(), handler));
             // The tokens alive now, as the first events of the new watch.
             (state.presence_changes(&before), id)
         };
