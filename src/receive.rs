@@ -57,10 +57,23 @@ pub struct Decoded {
 
 /// Checks and decodes one sample.
 pub fn decode_sample(key: &str, encoding: &str, payload: &[u8]) -> Result<Decoded, ReceiveError> {
+    decode_for(parse_key(key)?, encoding, payload)
+}
+
+/// The topic of a message key (not a presence key).
+pub fn parse_key(key: &str) -> Result<Topic, ReceiveError> {
     let (_site, topic) = Topic::parse(key)?;
+    match topic.kind() {
+        Some(_) => Ok(topic),
+        None => Err(ReceiveError::PresenceKey(key.to_owned())),
+    }
+}
+
+/// Checks and decodes a sample whose key gave `topic` (see [`parse_key`]).
+pub fn decode_for(topic: Topic, encoding: &str, payload: &[u8]) -> Result<Decoded, ReceiveError> {
     let kind = topic
         .kind()
-        .ok_or_else(|| ReceiveError::PresenceKey(key.to_owned()))?;
+        .ok_or_else(|| ReceiveError::PresenceKey(format!("{topic:?}")))?;
     let codec_id = CodecId::from_content_type(encoding)
         .ok_or_else(|| ReceiveError::UnknownEncoding(encoding.to_owned()))?;
     let codec = codec_id

@@ -42,7 +42,7 @@ use coop_transport::{
 };
 use tokio::sync::mpsc;
 
-use crate::receive::{ReceiveError, decode_sample};
+use crate::receive::{ReceiveError, decode_for, parse_key};
 
 /// How many received messages a subscription holds for a reader that is behind; more are
 /// dropped and counted ([`StationStats::overflowed`]).
@@ -115,9 +115,9 @@ pub struct PresenceChange {
 pub struct StationStats {
     /// Messages published.
     pub published: u64,
-    /// Messages handed to subscriptions.
+    /// Messages handed to subscriptions (once per subscription; so are the counts below).
     pub received: u64,
-    /// The station's own messages, which it does not hear.
+    /// The station's own messages, which it does not hear (unless `hear_own`).
     pub own: u64,
     /// Samples on keys that are no coop message key.
     pub bad_key: u64,
@@ -462,7 +462,7 @@ impl Station {
             |m| T::try_from_message(m).ok(),
             move |received| {
                 callback(received);
-                true
+                Handed::Taken
             },
         )?;
         Ok(Listener {
@@ -478,10 +478,9 @@ impl Station {
         let (sender, receiver) = mpsc::channel(self.inner.queue_capacity);
         let declarations = self.listen(selection, convert, move |received| {
             match sender.try_send(received) {
-                Ok(()) => true,
-                Err(mpsc::error::TrySendError::Full(_)) => false,
-                // The reader is gone: nothing to do until the declarations are dropped.
-                Err(mpsc::error::TrySendError::Closed(_)) => true,
+                Ok(()) => Handed::Taken,
+                Err(mpsc::error::TrySendError::Full(_)) => Handed::Full,
+                Err(mpsc::error::TrySendError::Closed(_)) => Handed::ReaderGone,
             }
         })?;
         Ok(Subscription {
@@ -491,12 +490,12 @@ impl Station {
     }
 
     /// Subscribes to every key expression of the selection with one handler that checks and
-    /// decodes each sample and gives it to `sink`, which returns false when it had to drop it.
+    /// decodes each sample and gives it to `sink`.
     fn listen<T: Send + 'static>(
         &self,
         selection: Selection,
         convert: fn(Message) -> Option<T>,
-        sink: impl Fn(Received<T>) -> bool + Send + Sync + 'static,
+        sink: impl Fn(Received<T>) -> Handed + Send + Sync + 'static,
     ) -> Result<Vec<Declaration>, StationError> {
         let exprs = selection.key_exprs(&self.inner.site);
         if exprs.is_empty() {
@@ -506,15 +505,20 @@ impl Station {
         let station = self.inner.station_id;
         let hear_own = self.inner.hear_own;
         let handler: Handler = Arc::new(move |delivery: Delivery<'_>| {
-            let decoded = match decode_sample(delivery.key, delivery.encoding, delivery.payload) {
-                Ok(decoded) => decoded,
+            let topic = match parse_key(delivery.key) {
+                Ok(topic) => topic,
                 Err(error) => return counters.refuse(station, delivery.key, &error),
             };
-            let sender = decoded.topic.publisher();
+            let sender = topic.publisher();
             if sender == station && !hear_own {
+                // Zenoh hands a session its own messages; they need no decoding.
                 counters.own.fetch_add(1, Ordering::Relaxed);
                 return;
             }
+            let decoded = match decode_for(topic, delivery.encoding, delivery.payload) {
+                Ok(decoded) => decoded,
+                Err(error) => return counters.refuse(station, delivery.key, &error),
+            };
             // The key expression already chose the kind; the conversion cannot fail.
             let Some(message) = convert(decoded.message) else {
                 return;
@@ -526,10 +530,17 @@ impl Station {
                 codec: decoded.codec,
                 received_at: delivery.received_at,
             };
-            if sink(received) {
-                counters.received.fetch_add(1, Ordering::Relaxed);
-            } else if bump(&counters.overflowed) {
-                tracing::warn!(%station, key = delivery.key, "a subscription's reader is behind: dropped");
+            match sink(received) {
+                Handed::Taken => {
+                    counters.received.fetch_add(1, Ordering::Relaxed);
+                }
+                Handed::Full => {
+                    if bump(&counters.overflowed) {
+                        tracing::warn!(%station, key = delivery.key, "a subscription's reader is behind: dropped");
+                    }
+                }
+                // Nothing to do until the subscription's declarations are dropped.
+                Handed::ReaderGone => {}
             }
         });
         exprs
@@ -588,6 +599,15 @@ impl Station {
         }
         Ok(())
     }
+}
+
+/// What became of a message handed to a subscription.
+enum Handed {
+    Taken,
+    /// The queue was full: dropped.
+    Full,
+    /// The queue's reader is gone.
+    ReaderGone,
 }
 
 /// A queue of received messages of one selection. Dropping it unsubscribes.

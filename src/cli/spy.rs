@@ -3,6 +3,7 @@
 
 use std::io::Write;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use clap::Args;
@@ -36,6 +37,9 @@ pub(super) struct SpyArgs {
     network: NetworkArgs,
 }
 
+/// Samples waiting to be printed, at most.
+const QUEUE: usize = 65_536;
+
 /// What the transport's threads hand to the printing task.
 enum Seen {
     Sample {
@@ -68,23 +72,29 @@ pub(super) fn run(args: &SpyArgs) -> Result<(), CliError> {
     };
     runtime()?.block_on(async {
         let transport = ZenohTransport::open(&args.network.zenoh_config()).await?;
-        let (sender, mut seen) = mpsc::unbounded_channel();
+        // Bounded, so that a flood faster than the terminal costs drops (counted), not memory.
+        let (sender, mut seen) = mpsc::channel(QUEUE);
+        let dropped = Arc::new(AtomicU64::new(0));
         let samples = sender.clone();
+        let overflow = Arc::clone(&dropped);
         let _subscription = transport.subscribe(
             &key_expr,
             Arc::new(move |d: Delivery<'_>| {
-                let _ = samples.send(Seen::Sample {
+                let sample = Seen::Sample {
                     key: d.key.to_owned(),
                     encoding: d.encoding.to_owned(),
                     payload: d.payload.to_vec(),
                     at: d.received_at,
-                });
+                };
+                if let Err(mpsc::error::TrySendError::Full(_)) = samples.try_send(sample) {
+                    overflow.fetch_add(1, Ordering::Relaxed);
+                }
             }),
         )?;
         let _presence = transport.watch_presence(
             &key_expr,
             Arc::new(move |e: PresenceEvent<'_>| {
-                let _ = sender.send(Seen::Presence {
+                let _ = sender.try_send(Seen::Presence {
                     key: e.key.to_owned(),
                     alive: e.alive,
                     at: unix_now(),
@@ -126,8 +136,10 @@ pub(super) fn run(args: &SpyArgs) -> Result<(), CliError> {
         };
         printer.out.flush()?;
         eprintln!(
-            "coop spy: {} messages, {} refused",
-            printer.messages, printer.refused
+            "coop spy: {} messages, {} refused, {} dropped (output too slow)",
+            printer.messages,
+            printer.refused,
+            dropped.load(Ordering::Relaxed)
         );
         transport.close().await?;
         outcome
