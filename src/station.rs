@@ -224,7 +224,8 @@ impl StationBuilder {
     }
 
     /// Opens a Zenoh session of this configuration when built (the default is a peer with
-    /// Zenoh's default configuration: multicast discovery on the LAN).
+    /// Zenoh's default configuration: multicast discovery on the LAN). A transport given
+    /// with [`transport`](Self::transport) takes precedence.
     #[cfg(feature = "zenoh")]
     pub fn zenoh(mut self, config: coop_transport::zenoh::ZenohConfig) -> Self {
         self.zenoh = Some(config);

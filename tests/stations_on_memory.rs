@@ -116,3 +116,54 @@ async fn an_mcm_answered_over_the_wall_clock_bus_takes_two_link_delays() {
     assert_eq!(answer.codec, CodecId::Json);
     assert!(started.elapsed() >= 30 * MS, "{:?}", started.elapsed());
 }
+
+#[tokio::test]
+async fn presence_own_messages_and_empty_selections() {
+    let bus = MemoryBus::new(Netem::default(), 0).expect("netem");
+    let watcher = station_on(&bus, 1, CodecId::Uper).await;
+    let mut presence = watcher.watch_presence().expect("watch");
+    let first = presence.try_recv().expect("the watcher itself, present");
+    assert_eq!((first.station, first.alive), (StationId(1), true));
+
+    let talker = Station::builder("sim", StationId(2))
+        .station_type(coop::codes::StationType::Beacon)
+        .transport(Arc::new(bus.endpoint()))
+        .hear_own(true)
+        .build()
+        .await
+        .expect("station");
+    let arrived = presence.try_recv().expect("the beacon arrives");
+    assert_eq!(
+        (arrived.station, arrived.station_type, arrived.alive),
+        (StationId(2), coop::codes::StationType::Beacon, true)
+    );
+    let mut own = talker.subscribe::<Cam>(Scope::Site).expect("sub");
+    talker.publish(&Message::Cam(cam(2, 1))).expect("publish");
+    bus.advance_to(MS);
+    assert_eq!(
+        own.try_recv().map(|r| r.sender),
+        Some(StationId(2)),
+        "hear_own"
+    );
+
+    // A monitor that does not announce itself is not seen.
+    let _silent = Station::builder("sim", StationId(3))
+        .transport(Arc::new(bus.endpoint()))
+        .announce(false)
+        .build()
+        .await
+        .expect("station");
+    assert!(presence.try_recv().is_none());
+
+    talker.close().await.expect("close");
+    let left = presence.try_recv().expect("the beacon leaves");
+    assert_eq!((left.station, left.alive), (StationId(2), false));
+
+    let error = watcher
+        .subscribe::<Cam>(Scope::Intersection(IntersectionId(1)))
+        .expect_err("no CAM at an intersection");
+    assert!(matches!(
+        error,
+        coop::station::StationError::EmptySelection(_)
+    ));
+}
