@@ -3,9 +3,9 @@
 //! A [`Station`] publishes messages on the keys their own fields give (DESIGN §4), with the
 //! quality of service of their kind, encoded by the station's codec; and hands out typed
 //! subscriptions that yield each message with its sender, topic and receive time. What a
-//! subscription receives has passed [`decode_sample`]: a sample that fails is counted in
-//! [`StationStats`], logged (the 1st, 2nd, 4th, 8th... of each reason, so a hostile peer
-//! cannot flood the log), and never passed on.
+//! subscription receives has passed the checks of [`crate::receive`]: a sample that fails
+//! is counted in [`StationStats`], logged (the 1st, 2nd, 4th, 8th... of each reason, so a
+//! hostile peer cannot flood the log), and never passed on.
 //!
 //! ```no_run
 //! # async fn run() -> Result<(), Box<dyn std::error::Error>> {
