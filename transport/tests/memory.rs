@@ -432,3 +432,37 @@ fn the_wall_clock_bus_delivers_on_its_own_thread_when_due() {
     // The bus clock is the Unix time, comparable with Zenoh's.
     assert!(received_at > Duration::from_secs(1_700_000_000));
 }
+
+#[test]
+fn presence_at_scale_counts_exactly_across_partitions() {
+    const N: usize = 200;
+    let bus = MemoryBus::new(Netem::default(), 0).expect("netem");
+    let endpoints: Vec<MemoryTransport> = (0..N).map(|_| bus.endpoint()).collect();
+    let watches: Vec<(Events, Declaration)> =
+        endpoints.iter().map(|e| watch(e, "alive/**")).collect();
+    let _tokens: Vec<Declaration> = endpoints
+        .iter()
+        .map(|e| {
+            e.declare_presence(&format!("alive/iav/{}", e.id().0))
+                .expect("token")
+        })
+        .collect();
+    for (events, _) in &watches {
+        let events = take(events);
+        assert_eq!(events.len(), N);
+        assert!(events.iter().all(|(_, alive)| *alive));
+    }
+    let half: Vec<EndpointId> = endpoints[..N / 2].iter().map(MemoryTransport::id).collect();
+    bus.partition(&[&half]);
+    for (events, _) in &watches {
+        let events = take(events);
+        assert_eq!(events.len(), N / 2, "the other half goes");
+        assert!(events.iter().all(|(_, alive)| !*alive));
+    }
+    bus.heal();
+    for (events, _) in &watches {
+        let events = take(events);
+        assert_eq!(events.len(), N / 2, "and comes back");
+        assert!(events.iter().all(|(_, alive)| *alive));
+    }
+}

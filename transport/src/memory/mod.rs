@@ -246,7 +246,7 @@ impl MemoryBus {
     pub fn partition(&self, groups: &[&[EndpointId]]) {
         let calls = {
             let mut state = lock(self.shared());
-            let before = state.presence_pairs();
+            let before: Vec<u32> = state.endpoints.iter().map(|e| e.group).collect();
             for endpoint in &mut state.endpoints {
                 endpoint.group = 0;
             }
@@ -257,7 +257,7 @@ impl MemoryBus {
                     }
                 }
             }
-            state.presence_changes(&before)
+            state.regrouped(&before)
         };
         report_presence(calls);
     }
@@ -426,56 +426,67 @@ impl State {
             && (watcher == owner || self.group(watcher) == self.group(owner))
     }
 
-    /// Every (watch, token) pair that is visible now, for diffing around a change.
-    fn presence_pairs(&self) -> Vec<(u64, u64)> {
-        let mut pairs = Vec::new();
+    /// The events that tell every watch that sees `owner` and includes `key` that the
+    /// token is alive or gone; `except` (an endpoint closing) is told nothing.
+    fn token_events(
+        &self,
+        owner: EndpointId,
+        key: &Arc<str>,
+        alive: bool,
+        except: Option<EndpointId>,
+    ) -> PresenceCalls {
+        let mut calls = Vec::new();
         for (index, endpoint) in self.endpoints.iter().enumerate() {
             let watcher = EndpointId(index as u32);
-            for (watch, expr, _) in &endpoint.watches {
-                for (token_id, token) in &self.tokens {
-                    if self.sees(watcher, token.owner) && includes(expr, &token.key) {
-                        pairs.push((*watch, *token_id));
-                    }
+            if endpoint.watches.is_empty() || Some(watcher) == except || !self.sees(watcher, owner)
+            {
+                continue;
+            }
+            for (_, expr, handler) in &endpoint.watches {
+                if includes(expr, key) {
+                    calls.push((Arc::clone(handler), Arc::clone(key), alive));
                 }
             }
         }
-        pairs
+        calls
     }
 
-    /// The events that turn the visible pairs `before` into those of now. Tokens removed
-    /// meanwhile must still be in `gone` to be reported.
-    fn presence_changes(&self, before: &[(u64, u64)]) -> PresenceCalls {
-        self.presence_changes_with(before, &BTreeMap::new())
+    /// The tokens a new watch of `watcher` on `expr` sees now.
+    fn history(&self, watcher: EndpointId, expr: &str, handler: &PresenceHandler) -> PresenceCalls {
+        self.tokens
+            .values()
+            .filter(|t| self.sees(watcher, t.owner) && includes(expr, &t.key))
+            .map(|t| (Arc::clone(handler), Arc::clone(&t.key), true))
+            .collect()
     }
 
-    fn presence_changes_with(
-        &self,
-        before: &[(u64, u64)],
-        gone: &BTreeMap<u64, Arc<str>>,
-    ) -> PresenceCalls {
-        let after = self.presence_pairs();
-        let handler_of = |watch: u64| {
-            self.endpoints
-                .iter()
-                .flat_map(|e| &e.watches)
-                .find(|(id, _, _)| *id == watch)
-                .map(|(_, _, handler)| Arc::clone(handler))
-        };
-        let key_of = |token: u64| {
-            self.tokens
-                .get(&token)
-                .map(|t| Arc::clone(&t.key))
-                .or_else(|| gone.get(&token).cloned())
-        };
-        let mut calls = Vec::new();
-        for pair in before.iter().filter(|p| !after.contains(p)) {
-            if let (Some(handler), Some(key)) = (handler_of(pair.0), key_of(pair.1)) {
-                calls.push((handler, key, false));
-            }
+    /// The events of a change of groups (`before`: each endpoint's group until now): for
+    /// every pair of endpoints that stopped or started seeing each other, the tokens of one
+    /// as the watches of the other see them.
+    fn regrouped(&self, before: &[u32]) -> PresenceCalls {
+        let mut tokens_of: BTreeMap<EndpointId, Vec<&Token>> = BTreeMap::new();
+        for token in self.tokens.values() {
+            tokens_of.entry(token.owner).or_default().push(token);
         }
-        for pair in after.iter().filter(|p| !before.contains(p)) {
-            if let (Some(handler), Some(key)) = (handler_of(pair.0), key_of(pair.1)) {
-                calls.push((handler, key, true));
+        let mut calls = Vec::new();
+        for (index, endpoint) in self.endpoints.iter().enumerate() {
+            let watcher = EndpointId(index as u32);
+            if endpoint.watches.is_empty() || !endpoint.open {
+                continue;
+            }
+            for (&owner, tokens) in &tokens_of {
+                let was = before.get(watcher.0 as usize) == before.get(owner.0 as usize);
+                let is = self.group(watcher) == self.group(owner);
+                if owner == watcher || was == is {
+                    continue;
+                }
+                for token in tokens {
+                    for (_, expr, handler) in &endpoint.watches {
+                        if includes(expr, &token.key) {
+                            calls.push((Arc::clone(handler), Arc::clone(&token.key), is));
+                        }
+                    }
+                }
             }
         }
         calls
@@ -609,6 +620,7 @@ struct Undeclare {
     what: Declared,
 }
 
+#[derive(Clone, Copy)]
 enum Declared {
     Subscription(u64),
     Watch(u64),
@@ -622,26 +634,25 @@ impl Drop for Undeclare {
         };
         let calls = {
             let mut state = lock(&shared);
-            let before = state.presence_pairs();
-            let mut gone = BTreeMap::new();
-            if let Some(endpoint) = state.endpoints.get_mut(self.endpoint.0 as usize) {
-                match self.what {
-                    Declared::Subscription(id) => endpoint.subscriptions.retain(|s| s.0 != id),
-                    Declared::Watch(id) => endpoint.watches.retain(|w| w.0 != id),
-                    Declared::Token(_) => {}
+            match self.what {
+                Declared::Token(id) => match state.tokens.remove(&id) {
+                    Some(token) => state.token_events(token.owner, &token.key, false, None),
+                    None => Vec::new(),
+                },
+                Declared::Subscription(id) => {
+                    if let Some(endpoint) = state.endpoints.get_mut(self.endpoint.0 as usize) {
+                        endpoint.subscriptions.retain(|s| s.0 != id);
+                    }
+                    Vec::new()
+                }
+                // A watch that ends reports nothing more.
+                Declared::Watch(id) => {
+                    if let Some(endpoint) = state.endpoints.get_mut(self.endpoint.0 as usize) {
+                        endpoint.watches.retain(|w| w.0 != id);
+                    }
+                    Vec::new()
                 }
             }
-            if let Declared::Token(id) = self.what
-                && let Some(token) = state.tokens.remove(&id)
-            {
-                gone.insert(id, token.key);
-            }
-            // A watch that ends reports nothing more.
-            let before: Vec<_> = match self.what {
-                Declared::Watch(id) => before.into_iter().filter(|p| p.0 != id).collect(),
-                _ => before,
-            };
-            state.presence_changes_with(&before, &gone)
         };
         report_presence(calls);
     }
@@ -651,31 +662,23 @@ impl Drop for MemoryTransport {
     fn drop(&mut self) {
         let calls = {
             let mut state = lock(self.shared());
-            let before = state.presence_pairs();
-            let mut gone = BTreeMap::new();
             let mine: Vec<u64> = state
                 .tokens
                 .iter()
                 .filter(|(_, t)| t.owner == self.id)
                 .map(|(id, _)| *id)
                 .collect();
+            let mut calls = Vec::new();
             for id in mine {
                 if let Some(token) = state.tokens.remove(&id) {
-                    gone.insert(id, token.key);
+                    // Its own watches close with it and hear nothing.
+                    calls.extend(state.token_events(self.id, &token.key, false, Some(self.id)));
                 }
             }
-            let own_watches: Vec<u64> = state
-                .endpoint(self.id)
-                .map(|e| e.watches.iter().map(|w| w.0).collect())
-                .unwrap_or_default();
             if let Some(endpoint) = state.endpoints.get_mut(self.id.0 as usize) {
                 *endpoint = Endpoint::default(); // closed, nothing declared
             }
-            let before: Vec<_> = before
-                .into_iter()
-                .filter(|p| !own_watches.contains(&p.0))
-                .collect();
-            state.presence_changes_with(&before, &gone)
+            calls
         };
         report_presence(calls);
     }
@@ -713,16 +716,17 @@ impl Transport for MemoryTransport {
         let calls = {
             let mut state = lock(self.shared());
             state.open_endpoint(self.id)?;
-            let before = state.presence_pairs();
             let id = state.next_id();
+            let key: Arc<str> = key.into();
+            let events = state.token_events(self.id, &key, true, None);
             state.tokens.insert(
                 id,
                 Token {
                     owner: self.id,
-                    key: key.into(),
+                    key,
                 },
             );
-            (state.presence_changes(&before), id)
+            (events, id)
         };
         report_presence(calls.0);
         Ok(self.declaration(Declared::Token(calls.1)))
@@ -736,14 +740,15 @@ impl Transport for MemoryTransport {
         validate_expr(key_expr)?;
         let (calls, id) = {
             let mut state = lock(self.shared());
-            let before = state.presence_pairs();
+            state.open_endpoint(self.id)?;
             let id = state.next_id();
+            // The tokens alive now, as the first events of the new watch.
+            let history = state.history(self.id, key_expr, &handler);
             state
                 .open_endpoint(self.id)?
                 .watches
                 .push((id, key_expr.to_owned(), handler));
-            // The tokens alive now, as the first events of the new watch.
-            (state.presence_changes(&before), id)
+            (history, id)
         };
         report_presence(calls);
         Ok(self.declaration(Declared::Watch(id)))
