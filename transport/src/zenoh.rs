@@ -386,3 +386,86 @@ fn key_expr_error(key_expr: &str, error: impl std::fmt::Display) -> TransportErr
         reason: error.to_string(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn get(config: &zenoh::Config, key: &str) -> String {
+        config.get_json(key).expect(key)
+    }
+
+    #[test]
+    fn options_override_the_file_and_the_rest_of_the_file_stays() {
+        let dir = std::env::temp_dir().join(format!("coop-zcfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let file = dir.join("site.json5");
+        std::fs::write(
+            &file,
+            r#"{ mode: "client", connect: { endpoints: ["tcp/127.0.0.1:7447"] },
+                 scouting: { multicast: { enabled: true } } }"#,
+        )
+        .expect("write");
+        let from_file = ZenohConfig {
+            file: Some(file.clone()),
+            ..ZenohConfig::default()
+        }
+        .to_zenoh()
+        .expect("the file");
+        assert_eq!(get(&from_file, "mode"), "\"client\"");
+        assert_eq!(
+            get(&from_file, "connect/endpoints"),
+            "[\"tcp/127.0.0.1:7447\"]"
+        );
+
+        let overridden = ZenohConfig {
+            file: Some(file),
+            mode: Some(Mode::Peer),
+            listen: vec!["tcp/127.0.0.1:7448".to_owned()],
+            multicast: Some(false),
+            ..ZenohConfig::default()
+        }
+        .to_zenoh()
+        .expect("the file and options");
+        assert_eq!(get(&overridden, "mode"), "\"peer\"");
+        assert_eq!(
+            get(&overridden, "listen/endpoints"),
+            "[\"tcp/127.0.0.1:7448\"]"
+        );
+        assert_eq!(get(&overridden, "scouting/multicast/enabled"), "false");
+        assert_eq!(
+            get(&overridden, "connect/endpoints"),
+            "[\"tcp/127.0.0.1:7447\"]"
+        );
+        std::fs::remove_dir_all(&dir).expect("clean up");
+    }
+
+    #[test]
+    fn bad_endpoints_and_files_are_configuration_errors() {
+        let bad_endpoint = ZenohConfig {
+            connect: vec!["not an endpoint".to_owned()],
+            ..ZenohConfig::default()
+        };
+        assert!(matches!(
+            bad_endpoint.to_zenoh(),
+            Err(TransportError::Config(_))
+        ));
+        let missing = ZenohConfig {
+            file: Some(PathBuf::from("/nonexistent/coop.json5")),
+            ..ZenohConfig::default()
+        };
+        match missing.to_zenoh() {
+            Err(TransportError::Config(reason)) => {
+                assert!(reason.contains("/nonexistent/coop.json5"))
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn each_class_has_its_own_priority() {
+        assert_eq!(priority(QosClass::Negotiation), Priority::RealTime);
+        assert_eq!(priority(QosClass::Alert), Priority::InteractiveHigh);
+        assert_eq!(priority(QosClass::Awareness), Priority::Data);
+    }
+}
