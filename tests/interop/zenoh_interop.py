@@ -6,7 +6,8 @@ package, the same version as the Rust crate), and of coop's UPER on the wire wit
 Fails (exit 1) unless, over a loopback link with multicast off:
   1. for every message kind, what `coop pub --codec json` publishes arrives in the Python
      peer on the key of the key table (computed here from the message's own fields), with
-     coop's JSON encoding, and its JSON is the golden vector's message;
+     coop's JSON encoding and the priority and express flag of the QoS table, and its JSON
+     is the golden vector's message;
   2. what `coop pub --codec uper` publishes arrives with coop's UPER encoding, asn1tools
      decodes it (constraints checked) to the golden vector's message, and its bytes are the
      vector's;
@@ -36,6 +37,14 @@ SITE = "interop"
 JSON_ENCODING = "application/coop+json;v=1"
 UPER_ENCODING = "application/coop+uper;v=1"
 PATIENCE = 20.0
+# The QoS table of docs/keys.md, as the receiving peer sees it on each sample.
+QOS = {
+    "mcm": (zenoh.Priority.REAL_TIME, True),
+    "ack_mcm": (zenoh.Priority.REAL_TIME, True),
+    "denm": (zenoh.Priority.INTERACTIVE_HIGH, True),
+    "cam": (zenoh.Priority.DATA, False),
+    "cpm": (zenoh.Priority.DATA, False),
+}
 
 failures = []
 
@@ -110,7 +119,8 @@ def rust_publishes(coop, session, port, spec, vectors):
     tokens = queue.Queue()
 
     def on_sample(sample):
-        samples.put((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
+        samples.put((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes(),
+                     sample.priority, sample.express))
 
     def on_token(sample):
         tokens.put((str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT))
@@ -131,9 +141,11 @@ def rust_publishes(coop, session, port, spec, vectors):
                 continue
             got = collect(samples, 2)
             check(len(got) == 2, f"{what}: {len(got)} of 2 samples arrived")
-            for key, got_encoding, payload in got:
+            for key, got_encoding, payload, priority, express in got:
                 check(key == key_of(message), f"{what}: key {key}, expected {key_of(message)}")
                 check(got_encoding == encoding, f"{what}: encoding {got_encoding!r}")
+                check((priority, express) == QOS[kind],
+                      f"{what}: priority {priority}, express {express}; expected {QOS[kind]}")
                 if codec == "json":
                     check(json.loads(payload) == message, f"{what}: JSON {payload!r}")
                 else:
