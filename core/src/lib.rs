@@ -11,6 +11,7 @@
 //! - [`codes`]: the paper's code lists (station type, cause code, ...), each open to values
 //!   a newer sender may add.
 //! - [`keys`]: the key expressions messages travel on, built and parsed as types.
+//! - [`services`]: the cooperative services as state machines driven by the caller's clock.
 //! - [`Bounded`]: the wire range of every integer field, which the codecs encode generically.
 //!
 //! # Why the model stores wire integers
@@ -33,6 +34,7 @@ pub mod message;
 pub mod position;
 #[cfg(feature = "serde")]
 mod serde_support;
+pub mod services;
 pub mod units;
 
 pub use bounded::{Bounded, RangeError};

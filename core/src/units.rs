@@ -162,6 +162,17 @@ impl Timestamp {
     pub const fn millis(self) -> u64 {
         self.0
     }
+
+    /// The time `duration` later, to the millisecond below (saturating).
+    pub fn plus(self, duration: core::time::Duration) -> Self {
+        let millis = u64::try_from(duration.as_millis()).unwrap_or(u64::MAX);
+        Self(self.0.saturating_add(millis))
+    }
+
+    /// How long after `earlier` this is; zero if it is not after.
+    pub const fn since(self, earlier: Timestamp) -> core::time::Duration {
+        core::time::Duration::from_millis(self.0.saturating_sub(earlier.0))
+    }
 }
 
 whole_range_integer! {

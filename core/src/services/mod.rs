@@ -1,0 +1,8 @@
+//! The cooperative services of a station (DESIGN §5), each a deterministic state machine:
+//! inputs come with the time they happen (`handle_*(now, …)`), outputs are drained
+//! (`poll_*(now)`), and each says when it next needs to be polled (`next_wakeup`). None
+//! reads a clock.
+//!
+//! - [`ca`]: the cooperative awareness service, which decides when to send a CAM.
+
+pub mod ca;
