@@ -439,6 +439,25 @@ async fn main() -> Result<(), Error> {
         "  coop publish → subscribe     {queued:>12.0}   ratio {:.2}×",
         queued / raw
     );
+    // What coop adds on the receiving thread, apart from the hand-over: the checks and
+    // the decode of `coop::receive`, timed alone on one CAM sample.
+    let key = coop::keys::Topic::of(&cam(100, 0)).key(receiver.site());
+    let payload = Uper.encode(&cam(100, 0));
+    let reps = 1_000_000;
+    let started = Instant::now();
+    for _ in 0..reps {
+        let decoded = coop::receive::decode_sample(
+            std::hint::black_box(&key),
+            std::hint::black_box(content_type),
+            std::hint::black_box(&payload),
+        )?;
+        std::hint::black_box(decoded);
+    }
+    let checks = started.elapsed().as_secs_f64() * 1e9 / f64::from(reps);
+    println!(
+        "  per message: raw zenoh {:.0} ns (1 / throughput); coop's key, encoding and decode checks alone {checks:.0} ns",
+        1e9 / raw
+    );
     println!(
         "\nCAM throughput to a site-wide subscriber (a wildcard), {} messages (msg/s):",
         n / 4

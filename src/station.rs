@@ -392,7 +392,7 @@ impl Station {
                 message: message.station_id(),
             });
         }
-        let publisher = self.publisher(Topic::of(message))?;
+        let publisher = self.publisher(Topic::of(message), QosClass::of(message.kind()))?;
         let mut payload = Vec::with_capacity(64);
         inner.codec.encode_into(message, &mut payload);
         publisher.put(payload)?;
@@ -402,7 +402,7 @@ impl Station {
 
     /// The publisher of a topic, declared the first time. The lock is not held while
     /// publishing: a local subscriber's callback may publish in turn.
-    fn publisher(&self, topic: Topic) -> Result<Arc<dyn Publisher>, TransportError> {
+    fn publisher(&self, topic: Topic, qos: QosClass) -> Result<Arc<dyn Publisher>, TransportError> {
         let inner = &*self.inner;
         let mut publishers = inner
             .publishers
@@ -414,7 +414,6 @@ impl Station {
         if publishers.len() >= MAX_PUBLISHERS {
             publishers.clear(); // DENM adds a topic per event: start over rather than grow
         }
-        let qos = topic.kind().map_or(QosClass::Awareness, QosClass::of);
         let publisher: Arc<dyn Publisher> = Arc::from(inner.transport.declare_publisher(
             &topic.key(&inner.site),
             inner.codec.id().content_type(),

@@ -6,6 +6,7 @@
 use std::collections::BTreeSet;
 use std::future::Future;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::Duration;
 
 use coop::codec::CodecId;
@@ -72,7 +73,9 @@ pub(crate) async fn mesh(ids: &[u32], codec: CodecId) -> Vec<Station> {
 /// its token after its subscriptions, and Zenoh keeps a peer's declarations in order on a
 /// link, so when A sees B's token it knows B's subscriptions too.
 pub(crate) async fn barrier(stations: &[Station]) -> Vec<Declaration> {
-    let round = free_port(); // a fresh name per barrier
+    // A fresh name per barrier, so that tokens of an earlier one do not count.
+    static ROUNDS: AtomicU32 = AtomicU32::new(0);
+    let round = ROUNDS.fetch_add(1, Ordering::Relaxed);
     let everyone: BTreeSet<u32> = stations.iter().map(|s| s.id().0).collect();
     let mut watches = Vec::new();
     let mut receivers = Vec::new();

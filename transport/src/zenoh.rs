@@ -17,7 +17,6 @@
 //! that count every message.
 
 use std::borrow::Cow;
-use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime};
@@ -128,14 +127,9 @@ fn backend_error(error: impl std::fmt::Display) -> TransportError {
     }
 }
 
-/// Declared publishers kept per key; a station publishes on a handful of keys (DENM adds one
-/// per event), and a declared publisher is cheaper per message than a session put.
-const MAX_CACHED_PUBLISHERS: usize = 256;
-
 /// A transport over one Zenoh session.
 pub struct ZenohTransport {
     session: zenoh::Session,
-    publishers: Mutex<HashMap<String, (Publisher<'static>, String)>>,
     block_when_congested: bool,
 }
 
@@ -161,7 +155,6 @@ impl ZenohTransport {
     pub fn from_session(session: zenoh::Session, block_when_congested: bool) -> Self {
         Self {
             session,
-            publishers: Mutex::new(HashMap::new()),
             block_when_congested,
         }
     }
@@ -173,25 +166,16 @@ impl ZenohTransport {
 
     /// Closes the session: its declarations end and peers see its tokens go at once.
     pub async fn close(&self) -> Result<(), TransportError> {
-        self.lock_publishers().clear();
         self.session.close().await.map_err(backend_error)
     }
 
-    fn lock_publishers(
-        &self,
-    ) -> std::sync::MutexGuard<'_, HashMap<String, (Publisher<'static>, String)>> {
-        // The map holds no invariant a panic could break halfway.
-        self.publishers
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner())
-    }
-
-    fn congestion(&self, qos: QosClass) -> CongestionControl {
+    /// Every class drops on a full queue unless told to block (see the module docs).
+    fn congestion(&self) -> CongestionControl {
         if self.block_when_congested {
-            return CongestionControl::Block;
+            CongestionControl::Block
+        } else {
+            CongestionControl::Drop
         }
-        let _ = qos; // every class drops: see the module docs
-        CongestionControl::Drop
     }
 }
 
@@ -265,7 +249,7 @@ impl ZenohTransport {
             .encoding(Encoding::from(encoding))
             .priority(priority(qos))
             .express(qos.express())
-            .congestion_control(self.congestion(qos))
+            .congestion_control(self.congestion())
             .wait()
             .map_err(backend_error)
     }
@@ -282,34 +266,6 @@ impl Transport for ZenohTransport {
             publisher: self.declare(key, encoding, qos)?,
             key: key.to_owned(),
         }))
-    }
-
-    /// Keeps the publishers it declares, for keys published on again.
-    fn publish(
-        &self,
-        key: &str,
-        payload: Vec<u8>,
-        encoding: &str,
-        qos: QosClass,
-    ) -> Result<(), TransportError> {
-        let mut publishers = self.lock_publishers();
-        if !publishers.contains_key(key) {
-            if publishers.len() >= MAX_CACHED_PUBLISHERS {
-                publishers.clear();
-            }
-            let publisher = self.declare(key, encoding, qos)?;
-            publishers.insert(key.to_owned(), (publisher, encoding.to_owned()));
-        }
-        let Some((publisher, declared_encoding)) = publishers.get(key) else {
-            return Err(TransportError::Closed);
-        };
-        let put = publisher.put(ZBytes::from(payload));
-        let put = if declared_encoding == encoding {
-            put
-        } else {
-            put.encoding(Encoding::from(encoding))
-        };
-        put.wait().map_err(backend_error)
     }
 
     fn subscribe(&self, key_expr: &str, handler: Handler) -> Result<Declaration, TransportError> {

@@ -127,8 +127,8 @@ pub(crate) struct Fate {
 }
 
 impl Netem {
-    /// Draws the fate of one message. The number of draws is fixed by the configuration,
-    /// not by earlier outcomes, so links stay independent in the replay.
+    /// Draws the fate of one message from the bus's generator: the same seed and the same
+    /// sequence of messages give the same fates.
     pub(crate) fn fate(&self, link: &mut LinkState, rng: &mut SplitMix64) -> Fate {
         let lost = match self.loss {
             Loss::None => false,
