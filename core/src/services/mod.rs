@@ -4,5 +4,8 @@
 //! reads a clock.
 //!
 //! - [`ca`]: the cooperative awareness service, which decides when to send a CAM.
+//! - [`den`]: the DENM event service: triggering, repeating and ending own events, and the
+//!   table of events heard from others.
 
 pub mod ca;
+pub mod den;
