@@ -4,8 +4,11 @@
 //! reads a clock.
 //!
 //! - [`ca`]: the cooperative awareness service, which decides when to send a CAM.
+//! - [`cp`]: the collective perception service: CPMs of what the sensors see, and the
+//!   collision risks of what is too close.
 //! - [`den`]: the DENM event service: triggering, repeating and ending own events, and the
 //!   table of events heard from others.
 
 pub mod ca;
+pub mod cp;
 pub mod den;
