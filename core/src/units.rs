@@ -187,6 +187,13 @@ impl GenerationTime {
         // Truncation is the definition: the time modulo 65 536 ms.
         Self((time.0 % 65_536) as u16)
     }
+
+    /// Whether this generation time comes after `earlier`, modulo 65 536 ms: within the
+    /// half circle (32.8 s) ahead of it. Receivers use it to tell a late message from a new one.
+    pub const fn is_after(self, earlier: GenerationTime) -> bool {
+        let ahead = self.0.wrapping_sub(earlier.0);
+        ahead != 0 && ahead < 0x8000
+    }
 }
 
 /// How much a DENM's information can be trusted: 0 unavailable, 1 lowest ..= 7 highest.

@@ -8,7 +8,11 @@
 //!   collision risks of what is too close.
 //! - [`den`]: the DENM event service: triggering, repeating and ending own events, and the
 //!   table of events heard from others.
+//! - [`ldm`]: the local dynamic map of what a station knows of the others.
 
 pub mod ca;
 pub mod cp;
 pub mod den;
+#[cfg(test)]
+mod fixtures;
+pub mod ldm;
