@@ -183,14 +183,20 @@ fn receiver_learns_each_step_once_and_ignores_repetitions() {
     );
 }
 
-#[test]
-fn a_late_repetition_of_the_trigger_does_not_revive_a_terminated_event() {
+/// The TRIGGER (at 0 ms, valid 60 s) and the TERMINATE (at 100 ms) of one event.
+fn triggered_then_cancelled() -> (ActionId, Denm, Denm) {
     let mut origin = service(ORIGINATOR, DenConfig::DEFAULT);
-    let mut receiver = service(RECEIVER, DenConfig::DEFAULT);
     let action_id = origin.trigger(ms(0), report(60, SubCauseCode::Unavailable));
     let trigger = drain(&mut origin).remove(0);
     origin.cancel(ms(100), action_id).unwrap();
     let terminate = drain(&mut origin).remove(0);
+    (action_id, trigger, terminate)
+}
+
+#[test]
+fn a_late_repetition_of_the_trigger_does_not_revive_a_terminated_event() {
+    let (action_id, trigger, terminate) = triggered_then_cancelled();
+    let mut receiver = service(RECEIVER, DenConfig::DEFAULT);
 
     receiver.handle_denm(ms(110), &trigger).unwrap();
     receiver.handle_denm(ms(120), &terminate).unwrap();
@@ -208,12 +214,8 @@ fn a_late_repetition_of_the_trigger_does_not_revive_a_terminated_event() {
 
 #[test]
 fn a_terminate_heard_before_its_trigger_ends_the_event_without_reporting_it() {
-    let mut origin = service(ORIGINATOR, DenConfig::DEFAULT);
+    let (_, trigger, terminate) = triggered_then_cancelled();
     let mut receiver = service(RECEIVER, DenConfig::DEFAULT);
-    let action_id = origin.trigger(ms(0), report(60, SubCauseCode::Unavailable));
-    let trigger = drain(&mut origin).remove(0);
-    origin.cancel(ms(100), action_id).unwrap();
-    let terminate = drain(&mut origin).remove(0);
     assert_eq!(receiver.handle_denm(ms(110), &terminate), Ok(true));
     assert!(receiver.handle_denm(ms(120), &trigger).is_err());
     assert!(events(&mut receiver).is_empty());
