@@ -45,7 +45,15 @@ pub use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
 pub use coop_core::{Bounded, RangeError, codes, ids, keys, nalgebra, position, units};
 
 pub mod receive;
+pub mod runtime;
 pub mod station;
+
+/// The cooperative services (sans IO: CA, DEN, CP, the local dynamic map) and the core
+/// station that composes them; [`runtime`] drives one on the network.
+pub mod services {
+    pub use coop_core::services::{ca, cp, den, ldm};
+    pub use coop_core::station;
+}
 
 /// The parts of the messages (containers, lists) and the protocol version.
 pub mod message {

@@ -142,6 +142,20 @@ pub enum LdmChange {
     StationAppeared(StationId),
     /// A station was not heard within its time to live.
     StationLost(StationId),
+    /// A station reports an object it did not report before.
+    ObjectAppeared {
+        /// The reporter.
+        reporter: StationId,
+        /// Its track of the object.
+        track_id: TrackId,
+    },
+    /// An object is no longer reported (left its reporter's CPM, or lapsed).
+    ObjectGone {
+        /// The reporter.
+        reporter: StationId,
+        /// Its track of the object.
+        track_id: TrackId,
+    },
     /// A station claims an intersection (requesting or crossing).
     Claimed {
         /// The station.
@@ -221,7 +235,7 @@ impl Ldm {
             return;
         }
         let origin = cpm.current_position.point();
-        let objects = cpm
+        let objects: Vec<KnownObject> = cpm
             .perceived_objects
             .iter()
             .map(|object| KnownObject {
@@ -231,8 +245,25 @@ impl Ldm {
                 heard_at: now,
             })
             .collect();
-        self.objects
-            .insert(cpm.station_id, (cpm.generation_time, now, objects));
+        let reporter = cpm.station_id;
+        let before = self
+            .objects
+            .insert(reporter, (cpm.generation_time, now, objects))
+            .map(|(_, _, objects)| objects)
+            .unwrap_or_default();
+        let after = &self.objects[&reporter].2;
+        let tracks = |objects: &[KnownObject]| -> Vec<TrackId> {
+            objects.iter().map(|o| o.object.track_id).collect()
+        };
+        let (old, new) = (tracks(&before), tracks(after));
+        for &track_id in new.iter().filter(|t| !old.contains(t)) {
+            self.changes
+                .push_back(LdmChange::ObjectAppeared { reporter, track_id });
+        }
+        for &track_id in old.iter().filter(|t| !new.contains(t)) {
+            self.changes
+                .push_back(LdmChange::ObjectGone { reporter, track_id });
+        }
     }
 
     /// A change of the DEN service's table at `now`.
@@ -299,8 +330,16 @@ impl Ldm {
             }
             alive
         });
-        self.objects
-            .retain(|_, (_, heard_at, _)| now.since(*heard_at) < config.object_ttl);
+        self.objects.retain(|reporter, (_, heard_at, objects)| {
+            let alive = now.since(*heard_at) < config.object_ttl;
+            if !alive {
+                changes.extend(objects.iter().map(|o| LdmChange::ObjectGone {
+                    reporter: *reporter,
+                    track_id: o.object.track_id,
+                }));
+            }
+            alive
+        });
         self.claims.retain(|(intersection, station), claim| {
             let alive = now.since(claim.heard_at) < config.claim_ttl;
             if !alive && claim.is_claiming() {

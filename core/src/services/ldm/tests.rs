@@ -56,15 +56,63 @@ fn a_cpm_replaces_what_its_sender_reported_and_objects_lapse() {
     );
     map.handle_cpm(ms(0), &cpm(3, 0, 0.0, 0.0, &[(1, 1.0, 0.0)]));
     assert_eq!(map.objects().count(), 3);
+    map.handle_cpm(
+        ms(500),
+        &cpm(2, 500, 10.0, 0.0, &[(2, 3.0, 1.0), (4, 0.0, 1.0)]),
+    );
+    let (two, three) = (StationId(2), StationId(3));
+    assert_eq!(
+        changes(&mut map),
+        [
+            LdmChange::ObjectAppeared {
+                reporter: two,
+                track_id: TrackId(1)
+            },
+            LdmChange::ObjectAppeared {
+                reporter: two,
+                track_id: TrackId(2)
+            },
+            LdmChange::ObjectAppeared {
+                reporter: three,
+                track_id: TrackId(1)
+            },
+            LdmChange::ObjectAppeared {
+                reporter: two,
+                track_id: TrackId(4)
+            },
+            LdmChange::ObjectGone {
+                reporter: two,
+                track_id: TrackId(1)
+            },
+        ]
+    );
     map.handle_cpm(ms(500), &cpm(2, 500, 10.0, 0.0, &[(2, 3.0, 1.0)]));
+    assert!(
+        changes(&mut map).is_empty(),
+        "a CPM no newer than the last is ignored"
+    );
     let mut points: Vec<Point2<f64>> = map.objects().map(|o| o.point).collect();
     points.sort_by(|a, b| a.x.total_cmp(&b.x));
-    assert_eq!(points, [Point2::new(1.0, 0.0), Point2::new(13.0, 1.0)]);
+    let expected = [(1.0, 0.0), (10.0, 1.0), (13.0, 1.0)].map(|(x, y)| Point2::new(x, y));
+    assert_eq!(points, expected);
     // Station 3 says nothing more: its object lapses after 2 s; station 2's stays.
     map.handle_cpm(ms(1_500), &cpm(2, 1_500, 10.0, 0.0, &[(2, 3.0, 1.0)]));
     map.handle_timeout(ms(2_000));
     let reporters: Vec<StationId> = map.objects().map(|o| o.reporter).collect();
     assert_eq!(reporters, [StationId(2)]);
+    assert_eq!(
+        changes(&mut map),
+        [
+            LdmChange::ObjectGone {
+                reporter: two,
+                track_id: TrackId(4)
+            },
+            LdmChange::ObjectGone {
+                reporter: three,
+                track_id: TrackId(1)
+            },
+        ]
+    );
 }
 
 #[test]

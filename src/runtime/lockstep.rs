@@ -1,0 +1,185 @@
+//! Core stations on a virtual clock: a memory bus and its network emulator carry their
+//! messages, really encoded, and one loop advances time from one thing to do to the next.
+//! The same seed gives the same run, so scenario tests and the simulator can replay it.
+
+use std::time::Duration;
+
+use coop_codecs::CodecId;
+use coop_core::keys::Selection;
+use coop_core::message::Message;
+use coop_core::station::{Station as Core, StationEvent};
+use coop_core::units::Timestamp;
+use coop_transport::memory::MemoryBus;
+
+use super::RuntimeError;
+use crate::station::{Station, Subscription};
+
+/// One station of a [`Lockstep`] run.
+#[derive(Debug)]
+struct Member {
+    core: Core,
+    network: Station,
+    inbound: Subscription<Message>,
+    events: Vec<(Timestamp, StationEvent)>,
+    publish_failures: u64,
+}
+
+impl Member {
+    /// Publishes what the core has to send and keeps its events.
+    fn flush(&mut self, now: Timestamp) {
+        while let Some(outgoing) = self.core.poll_transmit() {
+            if self.network.publish(&outgoing.message).is_err() {
+                self.publish_failures += 1;
+            }
+        }
+        while let Some(event) = self.core.poll_event() {
+            self.events.push((now, event));
+        }
+    }
+
+    /// Hands the core what arrived.
+    fn receive(&mut self, now: Timestamp) {
+        while let Some(received) = self.inbound.try_recv() {
+            // A refused DENM is counted by the core.
+            let _ = self.core.handle_message(now, &received.message);
+            self.flush(now);
+        }
+    }
+}
+
+/// Core stations on a memory bus with a virtual clock, advanced step by step.
+#[derive(Debug)]
+pub struct Lockstep {
+    bus: MemoryBus,
+    site: String,
+    codec: CodecId,
+    members: Vec<Member>,
+}
+
+impl Lockstep {
+    /// An empty run on `bus` (which must be on a virtual clock: [`MemoryBus::new`]), for
+    /// stations of `site` speaking `codec`.
+    pub fn new(bus: MemoryBus, site: &str, codec: CodecId) -> Self {
+        Self {
+            bus,
+            site: site.to_owned(),
+            codec,
+            members: Vec::new(),
+        }
+    }
+
+    /// Adds a station on a new endpoint of the bus; returns its index.
+    ///
+    /// # Errors
+    /// [`RuntimeError`] when its network side cannot be built or subscribe.
+    pub async fn add(
+        &mut self,
+        core: Core,
+        station_type: coop_core::codes::StationType,
+    ) -> Result<usize, RuntimeError> {
+        let network = Station::builder(&self.site, core.id())
+            .station_type(station_type)
+            .codec(self.codec)
+            .transport(std::sync::Arc::new(self.bus.endpoint()))
+            .build()
+            .await
+            .map_err(RuntimeError::Station)?;
+        let inbound = network.subscribe_all(Selection::ALL)?;
+        self.members.push(Member {
+            core,
+            network,
+            inbound,
+            events: Vec::new(),
+            publish_failures: 0,
+        });
+        Ok(self.members.len() - 1)
+    }
+
+    /// The virtual time now.
+    pub fn now(&self) -> Timestamp {
+        to_timestamp(self.bus.now())
+    }
+
+    /// The bus, to change links or partition it.
+    pub fn bus(&self) -> &MemoryBus {
+        &self.bus
+    }
+
+    /// Gives station `index` an input at the current time, then publishes what it sends.
+    ///
+    /// # Panics
+    /// If there is no station `index`.
+    pub fn input<R>(&mut self, index: usize, handle: impl FnOnce(&mut Core, Timestamp) -> R) -> R {
+        let now = self.now();
+        let member = &mut self.members[index];
+        let result = handle(&mut member.core, now);
+        member.flush(now);
+        result
+    }
+
+    /// A look at station `index`.
+    ///
+    /// # Panics
+    /// If there is no station `index`.
+    pub fn station(&self, index: usize) -> &Core {
+        &self.members[index].core
+    }
+
+    /// The events station `index` has had so far, with their times, and forgets them.
+    ///
+    /// # Panics
+    /// If there is no station `index`.
+    pub fn take_events(&mut self, index: usize) -> Vec<(Timestamp, StationEvent)> {
+        std::mem::take(&mut self.members[index].events)
+    }
+
+    /// Messages the bus would not take, over all stations.
+    pub fn publish_failures(&self) -> u64 {
+        self.members.iter().map(|m| m.publish_failures).sum()
+    }
+
+    /// Runs every station until `until`: each message is handed over when it arrives,
+    /// each timer fired when it is due, in time order.
+    pub fn run_until(&mut self, until: Timestamp) {
+        let mut last = None;
+        loop {
+            let wakeups = self.members.iter().filter_map(|m| m.core.next_wakeup());
+            // Stations count whole milliseconds; the emulator's delays need not be.
+            let arrival = self
+                .bus
+                .next_arrival()
+                .map(|at| to_timestamp(at + Duration::from_nanos(999_999)));
+            let Some(mut next) = wakeups.chain(arrival).min() else {
+                break;
+            };
+            next = next.max(self.now());
+            // A timer that stays due after firing must not stop time.
+            if last == Some(next) && arrival != Some(next) {
+                next = next.plus(Duration::from_millis(1));
+            }
+            if next > until {
+                break;
+            }
+            self.step(next);
+            last = Some(next);
+        }
+        self.step(until);
+    }
+
+    fn step(&mut self, now: Timestamp) {
+        self.bus.advance_to(Duration::from_millis(now.millis()));
+        for member in &mut self.members {
+            member.receive(now);
+        }
+        for member in &mut self.members {
+            if member.core.next_wakeup().is_some_and(|wake| wake <= now) {
+                member.core.handle_timeout(now);
+                member.flush(now);
+            }
+        }
+    }
+}
+
+fn to_timestamp(time: Duration) -> Timestamp {
+    Timestamp(u64::try_from(time.as_millis()).unwrap_or(u64::MAX))
+}

@@ -1,0 +1,233 @@
+//! Scenario tests: core stations on the memory bus and its network emulator, on a
+//! virtual clock (coop::runtime::Lockstep), with every message really encoded (UPER).
+
+use std::collections::BTreeSet;
+use std::time::Duration;
+
+use coop::codec::CodecId;
+use coop::codes::{ObjectClass, StationType};
+use coop::ids::{ActionId, StationId, TrackId};
+use coop::message::{Motion, Termination};
+use coop::nalgebra::{Point2, Vector2};
+use coop::position::Position;
+use coop::runtime::Lockstep;
+use coop::services::cp::Detection;
+use coop::services::den::EventChange;
+use coop::services::ldm::LdmChange;
+use coop::services::station::{Advice, Station as Core, StationConfig, StationEvent};
+use coop::transport::memory::{Loss, MemoryBus, Netem};
+use coop::units::{Acceleration, Heading, Speed, Timestamp, YawRate};
+
+const SITE: &str = "scenario";
+
+fn ms(millis: u64) -> Timestamp {
+    Timestamp(millis)
+}
+
+fn at(x: f64, y: f64) -> Position {
+    Position::from_metres(Point2::new(x, y)).expect("on the site")
+}
+
+fn still() -> Option<Motion> {
+    Some(Motion {
+        heading: Heading::from_radians(0.0).expect("heading"),
+        speed: Speed::from_metres_per_second(0.0).expect("speed"),
+        yaw_rate: YawRate::new(0).expect("yaw rate"),
+        longitudinal_acceleration: Acceleration::new(0).expect("acceleration"),
+    })
+}
+
+fn goods(track: u16, distance: f64) -> Detection {
+    Detection {
+        track_id: TrackId(track),
+        class: ObjectClass::Object,
+        offset: Vector2::new(distance, 0.0),
+        yaw: 0.0,
+        speed: 0.0,
+        acceleration: 0.0,
+    }
+}
+
+/// `n` vehicles 2 m apart on one aisle, on a bus where every link is `netem`.
+async fn fleet(n: u32, netem: Netem, seed: u64) -> Lockstep {
+    let bus = MemoryBus::new(netem, seed).expect("a valid netem");
+    let mut run = Lockstep::new(bus, SITE, CodecId::Uper);
+    for id in 1..=n {
+        let core = Core::new(StationConfig::VEHICLE, StationId(id), StationType::Iav)
+            .expect("a valid config");
+        let index = run
+            .add(core, StationType::Iav)
+            .await
+            .expect("joins the bus");
+        run.input(index, |core, now| {
+            core.handle_pose(now, at(f64::from(id) * 2.0, 0.0), still());
+        });
+    }
+    run
+}
+
+/// Station `index` scans `detections` every 100 ms from `from` to `to`.
+fn scan_for(run: &mut Lockstep, index: usize, from: u64, to: u64, detections: &[Detection]) {
+    for t in (from..to).step_by(100) {
+        run.run_until(ms(t));
+        run.input(index, |core, now| core.handle_scan(now, detections))
+            .expect("a good scan");
+    }
+}
+
+/// What a station was told about the events of others, in order.
+fn alerts(events: &[(Timestamp, StationEvent)]) -> Vec<(ActionId, EventChange)> {
+    events
+        .iter()
+        .filter_map(|(_, event)| match event {
+            StationEvent::Alert(alert) => Some((alert.action_id, alert.change)),
+            _ => None,
+        })
+        .collect()
+}
+
+#[tokio::test]
+async fn an_obstacle_reaches_the_others_as_cpm_then_trigger_update_terminate() {
+    let netem = Netem {
+        latency: Duration::from_millis(3),
+        jitter: Duration::from_millis(4),
+        ..Netem::default()
+    };
+    let mut run = fleet(3, netem, 7).await;
+    // Station 1 sees goods 3 m ahead (CPM only), then, creeping up, 0.8 m ahead for 2.5 s.
+    scan_for(&mut run, 0, 0, 500, &[goods(5, 3.0)]);
+    scan_for(&mut run, 0, 500, 3_000, &[goods(5, 0.8)]);
+    scan_for(&mut run, 0, 3_000, 3_500, &[]);
+    run.run_until(ms(6_000));
+
+    let action_id = run
+        .station(0)
+        .den()
+        .own_events()
+        .next()
+        .map(|d| d.management_container.action_id);
+    assert_eq!(action_id, None, "the event is over at the originator");
+    for receiver in [1, 2] {
+        let events = run.take_events(receiver);
+        let heard = alerts(&events);
+        let action_id = heard.first().expect("an alert").0;
+        assert_eq!(action_id.originating_station_id, StationId(1));
+        let changes: Vec<EventChange> = heard.iter().map(|(_, c)| *c).collect();
+        assert_eq!(changes.first(), Some(&EventChange::Triggered));
+        assert_eq!(
+            changes.last(),
+            Some(&EventChange::Terminated(Termination::Cancellation))
+        );
+        let updates = changes
+            .iter()
+            .filter(|c| **c == EventChange::Updated)
+            .count();
+        assert_eq!(updates, 2, "updates at 1.5 s and 2.5 s: {changes:?}");
+        assert_eq!(changes.len(), 4, "each step once, repetitions not reported");
+        // The CPM came first: the map held the goods before the alert.
+        let first_object = events.iter().position(|(_, e)| {
+            matches!(e, StationEvent::Ldm(LdmChange::ObjectAppeared { reporter, .. }) if *reporter == StationId(1))
+        });
+        assert!(first_object.is_some(), "{events:?}");
+        let first_alert = events
+            .iter()
+            .position(|(_, e)| matches!(e, StationEvent::Alert(_)));
+        assert!(first_object < first_alert, "{events:?}");
+        let slow = events
+            .iter()
+            .find(|(_, e)| *e == StationEvent::Advice(Advice::Slow))
+            .map(|(t, _)| *t);
+        assert!(slow.is_some_and(|t| t >= ms(500)), "{events:?}");
+        assert_eq!(run.station(receiver).advice(), Advice::Proceed);
+        assert_eq!(run.station(receiver).den().active_events().count(), 0);
+    }
+    assert_eq!(run.publish_failures(), 0);
+}
+
+/// The active events each station knows (others' from its table, its own).
+fn known_events(run: &Lockstep, index: usize) -> BTreeSet<ActionId> {
+    let station = run.station(index);
+    let others = station.den().active_events().map(|e| e.action_id());
+    let own = station
+        .den()
+        .own_events()
+        .map(|d| d.management_container.action_id);
+    others.chain(own).collect()
+}
+
+#[tokio::test]
+async fn with_20_percent_loss_the_event_tables_converge() {
+    let netem = Netem {
+        latency: Duration::from_millis(2),
+        jitter: Duration::from_millis(10),
+        loss: Loss::Random(0.2),
+        duplicate: 0.05,
+        reorder: 0.1,
+        reorder_delay: Duration::from_millis(30),
+    };
+    for seed in 0..20 {
+        let mut run = fleet(5, netem, seed).await;
+        // Station 1's goods come and go; station 2's stay; station 3 sees a pedestrian that
+        // walks away; an operator at station 4 raises an obstacle report and cancels it.
+        let person = Detection {
+            class: ObjectClass::Pedestrian,
+            ..goods(9, 0.6)
+        };
+        scan_for(&mut run, 0, 0, 1_000, &[goods(1, 0.5)]);
+        scan_for(&mut run, 0, 1_000, 1_200, &[]);
+        scan_for(&mut run, 2, 1_200, 2_000, &[person]);
+        scan_for(&mut run, 2, 2_000, 2_200, &[]);
+        scan_for(&mut run, 1, 2_200, 8_000, &[goods(2, 0.7)]);
+        run.run_until(ms(8_000));
+
+        let truth: BTreeSet<ActionId> = known_events(&run, 1);
+        assert_eq!(
+            truth.len(),
+            1,
+            "seed {seed}: only station 2's event is active"
+        );
+        for index in 0..5 {
+            assert_eq!(
+                known_events(&run, index),
+                truth,
+                "seed {seed}, station {}",
+                index + 1
+            );
+            let advice = run.station(index).advice();
+            // The goods lie at x = 4.7 m; the stations stand at x = 2, 4, ... 10 m.
+            let x = 2.0 * (index as f64 + 1.0);
+            let expected = match index {
+                1 => Advice::Stop,
+                _ if (x - 4.7f64).abs() <= StationConfig::VEHICLE.slow_radius => Advice::Slow,
+                _ => Advice::Proceed,
+            };
+            assert_eq!(advice, expected, "seed {seed}, station {}", index + 1);
+        }
+        let stats = run.bus().stats();
+        assert!(
+            stats.lost > 0,
+            "seed {seed}: the emulator lost nothing: {stats:?}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn the_same_seed_gives_the_same_run() {
+    let netem = Netem {
+        latency: Duration::from_millis(2),
+        jitter: Duration::from_millis(10),
+        loss: Loss::Random(0.2),
+        ..Netem::default()
+    };
+    let mut histories = Vec::new();
+    for _ in 0..2 {
+        let mut run = fleet(3, netem, 42).await;
+        scan_for(&mut run, 0, 0, 2_000, &[goods(1, 0.5)]);
+        scan_for(&mut run, 0, 2_000, 2_500, &[]);
+        run.run_until(ms(4_000));
+        let events: Vec<Vec<(Timestamp, StationEvent)>> =
+            (0..3).map(|i| run.take_events(i)).collect();
+        histories.push((events, run.bus().stats()));
+    }
+    assert_eq!(histories[0], histories[1]);
+}
