@@ -9,6 +9,7 @@
 //! - [`den`]: the DENM event service: triggering, repeating and ending own events, and the
 //!   table of events heard from others.
 //! - [`ldm`]: the local dynamic map of what a station knows of the others.
+//! - [`negotiation`]: who crosses an intersection first, over MCM and ACK_MCM.
 
 pub mod ca;
 pub mod cp;
@@ -16,3 +17,4 @@ pub mod den;
 #[cfg(test)]
 mod fixtures;
 pub mod ldm;
+pub mod negotiation;
