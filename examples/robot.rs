@@ -164,5 +164,6 @@ fn report(robot: &Runtime, x: f64, event: &StationEvent) {
             alert.change, alert.denm.situation_container.cause_code, alert.denm.station_id
         ),
         StationEvent::Ldm(change) => println!("x = {x:5.2} m: map {change:?}"),
+        StationEvent::Negotiation(step) => println!("x = {x:5.2} m: intersection {step:?}"),
     }
 }

@@ -51,7 +51,7 @@ pub mod station;
 /// The cooperative services (sans IO: CA, DEN, CP, the local dynamic map) and the core
 /// station that composes them; [`runtime`] drives one on the network.
 pub mod services {
-    pub use coop_core::services::{ca, cp, den, ldm};
+    pub use coop_core::services::{ca, cp, den, ldm, negotiation};
     pub use coop_core::station;
 }
 

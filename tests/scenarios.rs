@@ -231,3 +231,79 @@ async fn the_same_seed_gives_the_same_run() {
     }
     assert_eq!(histories[0], histories[1]);
 }
+
+/// Four robots at one intersection, from four arms, everything conflicting: each enters
+/// when granted and leaves 500 ms later.
+fn crossroads(run: &mut Lockstep, until: u64) -> Vec<(usize, u64, u64)> {
+    use coop::codes::Direction;
+    use coop::ids::{EntryArm, IntersectionId, TaskPriority, Urgency};
+    use coop::message::ManeuverContainer;
+    use coop::services::negotiation::{CrossingRequest, Status};
+    use coop::units::Eta;
+
+    for index in 0..4 {
+        let request = CrossingRequest {
+            maneuver: ManeuverContainer {
+                id_intersection: IntersectionId(1),
+                direction: Direction::Straight,
+                entry_arm: EntryArm(index as u8),
+            },
+            priority: TaskPriority(3),
+            urgency: Urgency(0),
+            eta: Eta::new(0).expect("eta"),
+        };
+        run.input(index, |core, now| core.request_crossing(now, request))
+            .expect("idle");
+    }
+    let mut entered: [Option<u64>; 4] = [None; 4];
+    let mut crossings = Vec::new();
+    for t in (10..until).step_by(10) {
+        run.run_until(ms(t));
+        for (index, entered) in entered.iter_mut().enumerate() {
+            match (run.station(index).crossing_status(), *entered) {
+                (Status::Granted, _) => {
+                    run.input(index, |core, now| core.entered_intersection(now))
+                        .expect("granted");
+                    *entered = Some(t);
+                }
+                (Status::Crossing, Some(since)) if t >= since + 500 => {
+                    run.input(index, |core, now| core.exited_intersection(now))
+                        .expect("inside");
+                    crossings.push((index, since, t));
+                }
+                _ => {}
+            }
+        }
+    }
+    crossings
+}
+
+#[tokio::test]
+async fn four_robots_negotiate_one_intersection_over_a_lossy_network() {
+    let netem = Netem {
+        latency: Duration::from_millis(2),
+        jitter: Duration::from_millis(8),
+        loss: Loss::Random(0.2),
+        duplicate: 0.05,
+        reorder: 0.1,
+        reorder_delay: Duration::from_millis(30),
+    };
+    for seed in 0..10 {
+        let mut run = fleet(4, netem, seed).await;
+        let crossings = crossroads(&mut run, 8_000);
+        let order: BTreeSet<usize> = crossings.iter().map(|c| c.0).collect();
+        assert_eq!(
+            order.len(),
+            4,
+            "seed {seed}: all four crossed: {crossings:?}"
+        );
+        for (i, a) in crossings.iter().enumerate() {
+            for b in &crossings[i + 1..] {
+                assert!(
+                    a.2 <= b.1 || b.2 <= a.1,
+                    "seed {seed}: {a:?} and {b:?} overlap"
+                );
+            }
+        }
+    }
+}

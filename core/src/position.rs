@@ -40,6 +40,13 @@ pub struct Position {
 crate::serde_support::serialize_with_optionals!(Position { x, y ; z });
 
 impl Position {
+    /// The site's origin.
+    pub const ORIGIN: Self = Self {
+        x: Coordinate::ZERO,
+        y: Coordinate::ZERO,
+        z: None,
+    };
+
     /// A position on the floor plan, without height, rounded to millimetres.
     ///
     /// # Errors

@@ -8,6 +8,7 @@
 use std::collections::{BTreeMap, VecDeque};
 
 use crate::codes::StationType;
+use crate::ids::RequestId;
 use crate::ids::{ActionId, StationId, TrackId};
 use crate::keys::Topic;
 use crate::message::{Message, Motion};
@@ -20,10 +21,14 @@ use crate::services::den::{
     DenConfig, DenConfigError, DenError, DenEvent, DenService, DenmRefused, EventReport,
 };
 use crate::services::ldm::{Ldm, LdmChange, LdmConfig};
+use crate::services::negotiation::{
+    CrossingRequest, NegotiationConfig, NegotiationConfigError, NegotiationError, NegotiationEvent,
+    Negotiator, Policy, Status,
+};
 use crate::units::Timestamp;
 
 /// The configuration of every service of a station.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StationConfig {
     /// When CAMs go out.
     pub ca: CaConfig,
@@ -33,6 +38,8 @@ pub struct StationConfig {
     pub cp: CpConfig,
     /// How long the map keeps what it heard.
     pub ldm: LdmConfig,
+    /// How intersections are negotiated (the site's policy and conflict tables).
+    pub negotiation: NegotiationConfig,
     /// An active event this close (metres) to the station advises it to slow down.
     pub slow_radius: f64,
 }
@@ -44,13 +51,18 @@ impl StationConfig {
         den: DenConfig::DEFAULT,
         cp: CpConfig::VEHICLE,
         ldm: LdmConfig::DEFAULT,
+        negotiation: NegotiationConfig::new(Policy::PriorityRules),
         slow_radius: 5.0,
     };
 
     /// An infrastructure beacon: it reports what it sees and never stops.
     pub const BEACON: Self = Self {
+        ca: CaConfig::INDOOR,
+        den: DenConfig::DEFAULT,
         cp: CpConfig::BEACON,
-        ..Self::VEHICLE
+        ldm: LdmConfig::DEFAULT,
+        negotiation: NegotiationConfig::new(Policy::PriorityRules),
+        slow_radius: 5.0,
     };
 }
 
@@ -72,6 +84,9 @@ pub enum StationConfigError {
     /// The CP service's part.
     #[error(transparent)]
     Cp(#[from] CpConfigError),
+    /// The negotiation's part.
+    #[error(transparent)]
+    Negotiation(#[from] NegotiationConfigError),
     /// The slow radius is not a distance.
     #[error("slow radius {0}: a positive number of metres, or zero")]
     SlowRadius(f64),
@@ -108,6 +123,8 @@ pub enum StationEvent {
     Alert(DenEvent),
     /// The map changed.
     Ldm(LdmChange),
+    /// The intersection negotiation moved on: wait before the stop line, go, or done.
+    Negotiation(NegotiationEvent),
 }
 
 /// Why a scan cannot be used.
@@ -139,6 +156,7 @@ pub struct Station {
     den: DenService,
     cp: CpService,
     ldm: Ldm,
+    negotiator: Negotiator,
     pose: Option<(Position, Option<Motion>)>,
     /// The DENM event raised for each object at risk.
     risk_events: BTreeMap<TrackId, ActionId>,
@@ -158,13 +176,21 @@ impl Station {
         if !(config.slow_radius >= 0.0 && config.slow_radius.is_finite()) {
             return Err(StationConfigError::SlowRadius(config.slow_radius));
         }
+        // Until the first pose, the negotiation's messages say the site's origin.
+        let origin = Position::ORIGIN;
         Ok(Self {
-            config,
-            station_id,
             ca: CaService::new(config.ca, station_id, station_type)?,
             den: DenService::new(config.den, station_id, station_type)?,
             cp: CpService::new(config.cp, station_id, station_type)?,
             ldm: Ldm::new(config.ldm, station_id),
+            negotiator: Negotiator::new(
+                config.negotiation.clone(),
+                station_id,
+                station_type,
+                origin,
+            )?,
+            config,
+            station_id,
             pose: None,
             risk_events: BTreeMap::new(),
             advice: Advice::Proceed,
@@ -183,6 +209,7 @@ impl Station {
     pub fn handle_pose(&mut self, now: Timestamp, position: Position, motion: Option<Motion>) {
         self.pose = Some((position, motion));
         self.ca.handle_pose(now, position, motion);
+        self.negotiator.set_position(position);
         self.process(now);
     }
 
@@ -215,15 +242,17 @@ impl Station {
         match message {
             Message::Cam(cam) => self.ldm.handle_cam(now, cam),
             Message::Cpm(cpm) => self.ldm.handle_cpm(now, cpm),
-            Message::Mcm(mcm) => self.ldm.handle_mcm(now, mcm),
+            Message::Mcm(mcm) => {
+                self.ldm.handle_mcm(now, mcm);
+                self.negotiator.handle_mcm(now, mcm);
+            }
             Message::Denm(denm) => {
                 result = self.den.handle_denm(now, denm).map(|_| ());
                 if result.is_err() {
                     self.refusals.denms += 1;
                 }
             }
-            // The intersection negotiation answers; it is not part of these services.
-            Message::AckMcm(_) => {}
+            Message::AckMcm(ack) => self.negotiator.handle_ack(now, ack),
         }
         self.process(now);
         result
@@ -233,6 +262,7 @@ impl Station {
     pub fn handle_timeout(&mut self, now: Timestamp) {
         self.den.handle_timeout(now);
         self.ldm.handle_timeout(now);
+        self.negotiator.handle_timeout(now);
         self.process(now);
     }
 
@@ -269,6 +299,56 @@ impl Station {
         Ok(())
     }
 
+    /// Asks to cross an intersection; wait before its stop line until
+    /// [`NegotiationEvent::Granted`].
+    ///
+    /// # Errors
+    /// [`NegotiationError::Busy`] while another request is under way.
+    pub fn request_crossing(
+        &mut self,
+        now: Timestamp,
+        request: CrossingRequest,
+    ) -> Result<RequestId, NegotiationError> {
+        let result = self.negotiator.request(now, request);
+        self.process(now);
+        result
+    }
+
+    /// The vehicle entered the intersection it was granted.
+    ///
+    /// # Errors
+    /// [`NegotiationError::NotGranted`] without a grant (the fail-safe rule).
+    pub fn entered_intersection(&mut self, now: Timestamp) -> Result<(), NegotiationError> {
+        let result = self.negotiator.entered(now);
+        self.process(now);
+        result
+    }
+
+    /// The vehicle left the intersection.
+    ///
+    /// # Errors
+    /// [`NegotiationError::NotCrossing`] unless inside.
+    pub fn exited_intersection(&mut self, now: Timestamp) -> Result<(), NegotiationError> {
+        let result = self.negotiator.exited(now);
+        self.process(now);
+        result
+    }
+
+    /// Gives up the current crossing request.
+    ///
+    /// # Errors
+    /// [`NegotiationError`] without a request, or inside.
+    pub fn cancel_crossing(&mut self, now: Timestamp) -> Result<(), NegotiationError> {
+        let result = self.negotiator.cancel(now);
+        self.process(now);
+        result
+    }
+
+    /// Where the station's own crossing request is.
+    pub fn crossing_status(&self) -> Status {
+        self.negotiator.status()
+    }
+
     /// The next message to send.
     pub fn poll_transmit(&mut self) -> Option<Outgoing> {
         self.outbox.pop_front()
@@ -286,6 +366,7 @@ impl Station {
             self.cp.next_wakeup(),
             self.den.next_wakeup(),
             self.ldm.next_wakeup(),
+            self.negotiator.next_wakeup(),
         ]
         .into_iter()
         .flatten()
@@ -332,6 +413,12 @@ impl Station {
         }
         while let Some(denm) = self.den.poll_denm() {
             self.queue(denm.into());
+        }
+        while let Some(message) = self.negotiator.poll_transmit() {
+            self.queue(message);
+        }
+        while let Some(event) = self.negotiator.poll_event() {
+            self.events.push_back(StationEvent::Negotiation(event));
         }
         while let Some(event) = self.den.poll_event() {
             self.ldm.handle_den_event(now, &event);

@@ -16,6 +16,11 @@ scaled_quantity! {
     steps 1000.0, unit "m", from_si from_metres, to_si metres
 }
 
+impl Coordinate {
+    /// The site's origin on this axis.
+    pub const ZERO: Self = Self(0);
+}
+
 scaled_quantity! {
     /// Height in the site frame: millimetres, ±100 m.
     Altitude(i32) in -100_000..=100_000 = "Altitude",

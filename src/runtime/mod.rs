@@ -37,12 +37,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
+use coop_core::ids::RequestId;
 use coop_core::ids::{ActionId, StationId};
 use coop_core::keys::Selection;
 use coop_core::message::Motion;
 use coop_core::position::Position;
 use coop_core::services::cp::Detection;
 use coop_core::services::den::{DenError, EventReport};
+use coop_core::services::negotiation::{CrossingRequest, NegotiationError};
 use coop_core::station::{Advice, ScanError, Station as Core, StationEvent};
 use coop_core::units::Timestamp;
 use tokio::sync::{Notify, mpsc, oneshot};
@@ -183,6 +185,44 @@ impl Runtime {
     pub fn negate_event(&self, action_id: ActionId) -> Result<(), DenError> {
         self.shared
             .input(|core, now| core.negate_event(now, action_id))
+    }
+
+    /// Asks to cross an intersection: wait before its stop line until
+    /// `StationEvent::Negotiation(Granted)`.
+    ///
+    /// # Errors
+    /// [`NegotiationError::Busy`] while another request is under way.
+    pub fn request_crossing(
+        &self,
+        request: CrossingRequest,
+    ) -> Result<RequestId, NegotiationError> {
+        self.shared
+            .input(|core, now| core.request_crossing(now, request))
+    }
+
+    /// The vehicle entered the intersection it was granted.
+    ///
+    /// # Errors
+    /// [`NegotiationError::NotGranted`] without a grant.
+    pub fn entered_intersection(&self) -> Result<(), NegotiationError> {
+        self.shared
+            .input(|core, now| core.entered_intersection(now))
+    }
+
+    /// The vehicle left the intersection.
+    ///
+    /// # Errors
+    /// [`NegotiationError::NotCrossing`] unless inside.
+    pub fn exited_intersection(&self) -> Result<(), NegotiationError> {
+        self.shared.input(|core, now| core.exited_intersection(now))
+    }
+
+    /// Gives up the current crossing request.
+    ///
+    /// # Errors
+    /// [`NegotiationError`] without a request, or inside.
+    pub fn cancel_crossing(&self) -> Result<(), NegotiationError> {
+        self.shared.input(|core, now| core.cancel_crossing(now))
     }
 
     /// What the vehicle is advised to do now.

@@ -70,9 +70,9 @@ pub struct NegotiationConfig {
 }
 
 impl NegotiationConfig {
-    /// The priority rules, everything conflicting, 100 ms retransmission, a 300 ms listen
+    /// `policy` with everything conflicting, 100 ms retransmission, a 300 ms listen
     /// window, a 1 s lease.
-    pub fn new(policy: Policy) -> Self {
+    pub const fn new(policy: Policy) -> Self {
         Self {
             policy,
             conflicts: BTreeMap::new(),
