@@ -155,18 +155,22 @@ fn known_events(run: &Lockstep, index: usize) -> BTreeSet<ActionId> {
     others.chain(own).collect()
 }
 
-#[tokio::test]
-async fn with_20_percent_loss_the_event_tables_converge() {
-    let netem = Netem {
+/// 20 % loss, 5 % duplicates, 10 % held back 30 ms, 2–12 ms of delay.
+fn lossy() -> Netem {
+    Netem {
         latency: Duration::from_millis(2),
         jitter: Duration::from_millis(10),
         loss: Loss::Random(0.2),
         duplicate: 0.05,
         reorder: 0.1,
         reorder_delay: Duration::from_millis(30),
-    };
+    }
+}
+
+#[tokio::test]
+async fn with_20_percent_loss_the_event_tables_converge() {
     for seed in 0..20 {
-        let mut run = fleet(5, netem, seed).await;
+        let mut run = fleet(5, lossy(), seed).await;
         // Station 1's goods come and go; station 2's stay; station 3 sees a pedestrian that
         // walks away; an operator at station 4 raises an obstacle report and cancels it.
         let person = Detection {
@@ -280,16 +284,8 @@ fn crossroads(run: &mut Lockstep, until: u64) -> Vec<(usize, u64, u64)> {
 
 #[tokio::test]
 async fn four_robots_negotiate_one_intersection_over_a_lossy_network() {
-    let netem = Netem {
-        latency: Duration::from_millis(2),
-        jitter: Duration::from_millis(8),
-        loss: Loss::Random(0.2),
-        duplicate: 0.05,
-        reorder: 0.1,
-        reorder_delay: Duration::from_millis(30),
-    };
     for seed in 0..10 {
-        let mut run = fleet(4, netem, seed).await;
+        let mut run = fleet(4, lossy(), seed).await;
         let crossings = crossroads(&mut run, 8_000);
         let order: BTreeSet<usize> = crossings.iter().map(|c| c.0).collect();
         assert_eq!(

@@ -41,8 +41,10 @@ fn negotiator(id: u32, config: &NegotiationConfig) -> Negotiator {
 /// steps; a vehicle enters as soon as it is granted and stays inside 500 ms.
 struct Site {
     nodes: Vec<Negotiator>,
-    /// Messages in flight: when they arrive, and which node sent them.
+    /// Messages in flight: when they arrive, and at which node.
     in_flight: Vec<(u64, usize, Message)>,
+    /// Random loss and delay per copy, from a seeded generator.
+    link: Link,
     now: u64,
     /// When each node entered, and when it left, per crossing.
     inside: Vec<Vec<(u64, Option<u64>)>>,
@@ -56,6 +58,7 @@ impl Site {
         Self {
             nodes: ids.iter().map(|&id| negotiator(id, config)).collect(),
             in_flight: Vec::new(),
+            link: Link::perfect(),
             now: 0,
             inside: vec![Vec::new(); ids.len()],
             crashed: vec![false; ids.len()],
@@ -72,8 +75,13 @@ impl Site {
 
     fn collect(&mut self, node: usize) {
         while let Some(message) = self.nodes[node].poll_transmit() {
-            if !(self.lose)(&message) {
-                self.in_flight.push((self.now + 5, node, message));
+            if (self.lose)(&message) {
+                continue;
+            }
+            for to in (0..self.nodes.len()).filter(|&to| to != node) {
+                if let Some(delay) = self.link.delay() {
+                    self.in_flight.push((self.now + delay, to, message.clone()));
+                }
             }
         }
         while let Some(event) = self.nodes[node].poll_event() {
@@ -85,23 +93,22 @@ impl Site {
         while self.now < until {
             self.now += 10;
             let now = ms(self.now);
-            let (due, later): (Vec<_>, Vec<_>) = self
+            let (mut due, later): (Vec<_>, Vec<_>) = self
                 .in_flight
                 .drain(..)
                 .partition(|(at, _, _)| *at <= self.now);
             self.in_flight = later;
-            for (_, from, message) in due {
-                for to in 0..self.nodes.len() {
-                    if to == from || self.crashed[to] {
-                        continue;
-                    }
-                    match &message {
-                        Message::Mcm(mcm) => self.nodes[to].handle_mcm(now, mcm),
-                        Message::AckMcm(ack) => self.nodes[to].handle_ack(now, ack),
-                        _ => {}
-                    }
-                    self.collect(to);
+            due.sort_by_key(|(at, _, _)| *at); // random delays reorder
+            for (_, to, message) in due {
+                if self.crashed[to] {
+                    continue;
                 }
+                match &message {
+                    Message::Mcm(mcm) => self.nodes[to].handle_mcm(now, mcm),
+                    Message::AckMcm(ack) => self.nodes[to].handle_ack(now, ack),
+                    _ => {}
+                }
+                self.collect(to);
             }
             for node in 0..self.nodes.len() {
                 if self.crashed[node] {
@@ -162,6 +169,41 @@ impl Site {
                 );
             }
         }
+    }
+}
+
+/// Loss and delay per message copy: SplitMix64 from a seed.
+struct Link {
+    state: u64,
+    loss: f64,
+    max_jitter: u64,
+}
+
+impl Link {
+    /// 5 ms, nothing lost.
+    fn perfect() -> Self {
+        Self {
+            state: 0,
+            loss: 0.0,
+            max_jitter: 0,
+        }
+    }
+
+    fn next(&mut self) -> u64 {
+        self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// The delay of one copy, or `None` if it is lost.
+    fn delay(&mut self) -> Option<u64> {
+        let draw = (self.next() >> 11) as f64 / (1u64 << 53) as f64;
+        if draw < self.loss {
+            return None;
+        }
+        Some(5 + self.next() % (self.max_jitter + 1))
     }
 }
 
@@ -391,4 +433,42 @@ fn a_late_request_after_cleared_does_not_revive_the_claim() {
         Status::Granted,
         "station 1's claim stays released"
     );
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+    /// Up to 8 vehicles, random priorities, random arrival times within 300 ms, random loss
+    /// (up to 10 %) and delays (5–45 ms, so messages overtake each other): never two inside
+    /// at once, and every vehicle crosses.
+    #[test]
+    fn random_schedules_stay_exclusive_and_everyone_crosses(
+        priorities in proptest::collection::vec(0u8..4, 2..=8),
+        arrivals in proptest::collection::vec(0u64..30, 8),
+        seed in proptest::prelude::any::<u64>(),
+        loss in 0.0..0.1f64,
+        jitter in 0u64..40,
+        strong in proptest::prelude::any::<bool>(),
+    ) {
+        let policy = if strong { Policy::StrongCooperation } else { Policy::PriorityRules };
+        let config = NegotiationConfig::new(policy);
+        let ids: Vec<u32> = (1..=priorities.len() as u32).collect();
+        let mut site = Site::new(&ids, &config);
+        site.link = Link { state: seed, loss, max_jitter: jitter };
+        let requests: Vec<CrossingRequest> = priorities
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| ask(i as u8, Direction::Straight, p))
+            .collect();
+        let mut order: Vec<usize> = (0..requests.len()).collect();
+        order.sort_by_key(|&i| arrivals[i]);
+        for i in order {
+            site.run_until(arrivals[i] * 10);
+            site.request(i, requests[i]);
+        }
+        site.run_until(30_000);
+        site.assert_exclusive(&requests, &ConflictTable::All);
+        let crossed: BTreeSet<usize> = site.crossings().iter().map(|c| c.0).collect();
+        proptest::prop_assert_eq!(crossed.len(), requests.len(), "{:?}", site.crossings());
+    }
 }
