@@ -330,7 +330,13 @@ impl Negotiator {
         }
         let request_id = RequestId(self.next_request);
         self.next_request = self.next_request.wrapping_add(1);
-        self.ending = None;
+        // CLEARED copies of an earlier request at another intersection still go out; at the
+        // same one they would be newer than this REQUEST and hide it: stop them.
+        if self.ending.is_some_and(|ending| {
+            ending.request.maneuver.id_intersection == request.maneuver.id_intersection
+        }) {
+            self.ending = None;
+        }
         self.own = Some(Own {
             request,
             request_id,

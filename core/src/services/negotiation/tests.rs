@@ -472,3 +472,31 @@ proptest::proptest! {
         proptest::prop_assert_eq!(crossed.len(), requests.len(), "{:?}", site.crossings());
     }
 }
+
+#[test]
+fn the_cleared_copies_of_one_intersection_outlive_a_request_at_the_next() {
+    let config = NegotiationConfig::default();
+    let mut vehicle = negotiator(1, &config);
+    vehicle
+        .request(ms(0), ask(0, Direction::Straight, 1))
+        .unwrap();
+    vehicle.handle_timeout(ms(300));
+    vehicle.entered(ms(300)).unwrap();
+    vehicle.exited(ms(800)).unwrap();
+    let mut next = ask(0, Direction::Left, 1);
+    next.maneuver.id_intersection = IntersectionId(2);
+    vehicle.request(ms(800), next).unwrap();
+    let mut cleared = 0;
+    for t in (800..=1_200).step_by(10) {
+        vehicle.handle_timeout(ms(t));
+        while let Some(message) = vehicle.poll_transmit() {
+            if let Message::Mcm(mcm) = message
+                && mcm.phase == ManeuverPhase::Cleared
+            {
+                assert_eq!(mcm.maneuver.id_intersection, INTERSECTION);
+                cleared += 1;
+            }
+        }
+    }
+    assert_eq!(cleared, 3, "all of intersection 1's CLEARED copies");
+}
