@@ -6,42 +6,25 @@ mod support;
 use std::time::Duration;
 
 use coop::codec::CodecId;
-use coop::codes::{ObjectClass, StationType};
-use coop::ids::{StationId, TrackId};
+use coop::codes::StationType;
+use coop::ids::StationId;
 use coop::keys::Selection;
-use coop::message::{DenmMessageType, Motion, Termination};
-use coop::nalgebra::{Point2, Vector2};
+use coop::message::DenmMessageType;
+use coop::nalgebra::Point2;
 use coop::position::Position;
 use coop::runtime::Runtime;
 use coop::services::cp::Detection;
 use coop::services::den::EventChange;
 use coop::services::station::{Advice, Station as Core, StationConfig, StationEvent};
-use coop::units::{Acceleration, Heading, Speed, YawRate};
 use coop::{Message, MessageKind};
-use support::{barrier, mesh, within};
+use support::{barrier, mesh, still, within};
+
+fn goods(distance: f64) -> Detection {
+    support::goods(3, distance)
+}
 
 fn at(x: f64) -> Position {
     Position::from_metres(Point2::new(x, 0.0)).expect("on the site")
-}
-
-fn still() -> Option<Motion> {
-    Some(Motion {
-        heading: Heading::from_radians(0.0).expect("heading"),
-        speed: Speed::from_metres_per_second(0.0).expect("speed"),
-        yaw_rate: YawRate::new(0).expect("yaw rate"),
-        longitudinal_acceleration: Acceleration::new(0).expect("acceleration"),
-    })
-}
-
-fn goods(distance: f64) -> Detection {
-    Detection {
-        track_id: TrackId(3),
-        class: ObjectClass::Object,
-        offset: Vector2::new(distance, 0.0),
-        yaw: 0.0,
-        speed: 0.0,
-        acceleration: 0.0,
-    }
 }
 
 fn vehicle(id: u32) -> Core {
@@ -106,15 +89,7 @@ async fn an_obstacle_reaches_two_zenoh_peers_as_cpm_then_the_denm_lifecycle() {
     }
     for (neighbour, log) in neighbours.iter_mut().zip(&mut wire_logs) {
         let changes = alerts_until_terminated(neighbour).await;
-        assert_eq!(changes.first(), Some(&EventChange::Triggered));
-        assert_eq!(
-            changes.last(),
-            Some(&EventChange::Terminated(Termination::Cancellation))
-        );
-        let updates = changes
-            .iter()
-            .filter(|c| **c == EventChange::Updated)
-            .count();
+        let updates = support::lifecycle_updates(&changes);
         assert!(
             (1..=3).contains(&updates),
             "updates about a second apart: {changes:?}"

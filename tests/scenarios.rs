@@ -1,14 +1,15 @@
 //! Scenario tests: core stations on the memory bus and its network emulator, on a
 //! virtual clock (coop::runtime::Lockstep), with every message really encoded (UPER).
 
+mod support;
+
 use std::collections::BTreeSet;
 use std::time::Duration;
 
 use coop::codec::CodecId;
 use coop::codes::{ObjectClass, StationType};
-use coop::ids::{ActionId, StationId, TrackId};
-use coop::message::{Motion, Termination};
-use coop::nalgebra::{Point2, Vector2};
+use coop::ids::{ActionId, StationId};
+use coop::nalgebra::Point2;
 use coop::position::Position;
 use coop::runtime::Lockstep;
 use coop::services::cp::Detection;
@@ -16,7 +17,8 @@ use coop::services::den::EventChange;
 use coop::services::ldm::LdmChange;
 use coop::services::station::{Advice, Station as Core, StationConfig, StationEvent};
 use coop::transport::memory::{Loss, MemoryBus, Netem};
-use coop::units::{Acceleration, Heading, Speed, Timestamp, YawRate};
+use coop::units::Timestamp;
+use support::{goods, still};
 
 const SITE: &str = "scenario";
 
@@ -26,26 +28,6 @@ fn ms(millis: u64) -> Timestamp {
 
 fn at(x: f64, y: f64) -> Position {
     Position::from_metres(Point2::new(x, y)).expect("on the site")
-}
-
-fn still() -> Option<Motion> {
-    Some(Motion {
-        heading: Heading::from_radians(0.0).expect("heading"),
-        speed: Speed::from_metres_per_second(0.0).expect("speed"),
-        yaw_rate: YawRate::new(0).expect("yaw rate"),
-        longitudinal_acceleration: Acceleration::new(0).expect("acceleration"),
-    })
-}
-
-fn goods(track: u16, distance: f64) -> Detection {
-    Detection {
-        track_id: TrackId(track),
-        class: ObjectClass::Object,
-        offset: Vector2::new(distance, 0.0),
-        yaw: 0.0,
-        speed: 0.0,
-        acceleration: 0.0,
-    }
 }
 
 /// `n` vehicles 2 m apart on one aisle, on a bus where every link is `netem`.
@@ -113,15 +95,7 @@ async fn an_obstacle_reaches_the_others_as_cpm_then_trigger_update_terminate() {
         let action_id = heard.first().expect("an alert").0;
         assert_eq!(action_id.originating_station_id, StationId(1));
         let changes: Vec<EventChange> = heard.iter().map(|(_, c)| *c).collect();
-        assert_eq!(changes.first(), Some(&EventChange::Triggered));
-        assert_eq!(
-            changes.last(),
-            Some(&EventChange::Terminated(Termination::Cancellation))
-        );
-        let updates = changes
-            .iter()
-            .filter(|c| **c == EventChange::Updated)
-            .count();
+        let updates = support::lifecycle_updates(&changes);
         assert_eq!(updates, 2, "updates at 1.5 s and 2.5 s: {changes:?}");
         assert_eq!(changes.len(), 4, "each step once, repetitions not reported");
         // The CPM came first: the map held the goods before the alert.

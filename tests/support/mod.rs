@@ -204,3 +204,46 @@ pub(crate) fn ack(from: u32, to: u32, intersection: u16, request: u16) -> AckMcm
         reason: None,
     }
 }
+
+/// Checks that the changes of one DENM event run from Triggered to a cancellation;
+/// returns how many updates lie between.
+pub(crate) fn lifecycle_updates(changes: &[coop::services::den::EventChange]) -> usize {
+    use coop::message::Termination;
+    use coop::services::den::EventChange;
+    assert_eq!(
+        changes.first(),
+        Some(&EventChange::Triggered),
+        "{changes:?}"
+    );
+    assert_eq!(
+        changes.last(),
+        Some(&EventChange::Terminated(Termination::Cancellation)),
+        "{changes:?}"
+    );
+    changes
+        .iter()
+        .filter(|c| **c == EventChange::Updated)
+        .count()
+}
+
+/// A vehicle heading east, standing still.
+pub(crate) fn still() -> Option<Motion> {
+    Some(Motion {
+        heading: Heading::from_radians(0.0).expect("heading"),
+        speed: Speed::from_metres_per_second(0.0).expect("speed"),
+        yaw_rate: YawRate::new(0).expect("yaw rate"),
+        longitudinal_acceleration: Acceleration::new(0).expect("acceleration"),
+    })
+}
+
+/// Goods lying `distance` metres ahead of a vehicle heading east, as its lidar tracks them.
+pub(crate) fn goods(track: u16, distance: f64) -> coop::services::cp::Detection {
+    coop::services::cp::Detection {
+        track_id: coop::ids::TrackId(track),
+        class: coop::codes::ObjectClass::Object,
+        offset: coop::nalgebra::Vector2::new(distance, 0.0),
+        yaw: 0.0,
+        speed: 0.0,
+        acceleration: 0.0,
+    }
+}
