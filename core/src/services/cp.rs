@@ -219,6 +219,8 @@ pub enum RiskStep {
 struct Seen {
     object: PerceivedObject,
     distance: f64,
+    /// What the sensor said (speed and heading decide the sub-cause).
+    detection: Detection,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -289,6 +291,7 @@ impl CpService {
                 Ok(object) => seen.push(Seen {
                     object,
                     distance: detection.offset.norm(),
+                    detection: *detection,
                 }),
                 Err(source) => {
                     skipped += 1;
@@ -297,7 +300,7 @@ impl CpService {
             }
         }
         seen.sort_by(|a, b| a.distance.total_cmp(&b.distance));
-        self.assess_risks(now, position, heading, detections, &seen);
+        self.assess_risks(now, position, heading, &seen);
         seen.retain(|s| s.distance <= self.config.observation_distance);
         seen.truncate(PerceivedObjects::MAX);
         self.observed = seen;
@@ -408,7 +411,6 @@ impl CpService {
         now: Timestamp,
         position: Position,
         heading: Option<f64>,
-        detections: &[Detection],
         seen: &[Seen],
     ) {
         let Some(safety) = self.config.safety_distance else {
@@ -425,10 +427,7 @@ impl CpService {
             if s.distance > limit {
                 continue;
             }
-            let Some(detection) = detections.iter().find(|d| d.track_id == track_id) else {
-                continue;
-            };
-            let sub_cause = sub_cause(heading, detection, self.config.moving_speed);
+            let sub_cause = sub_cause(heading, &s.detection, self.config.moving_speed);
             let report = self.report(position, s, sub_cause);
             let risk = match self.risks.get(&track_id) {
                 None => {

@@ -548,14 +548,17 @@ impl Negotiator {
         intersection: IntersectionId,
         claim: &Claim,
     ) -> Option<(bool, Option<AckReason>)> {
-        let table = self.config.table(intersection).clone();
-        let rank = self.own.as_ref().map(|own| self.own_rank(own))?;
-        let own = self.own.as_mut()?;
+        let own = self.own.as_ref()?;
         if own.request.maneuver.id_intersection != intersection
-            || !table.conflicts(&own.request.maneuver, &claim.maneuver)
+            || !self
+                .config
+                .table(intersection)
+                .conflicts(&own.request.maneuver, &claim.maneuver)
         {
             return None;
         }
+        let rank = self.own_rank(own);
+        let own = self.own.as_mut()?;
         Some(match own.status {
             Status::Crossing => (false, Some(AckReason::Crossing)),
             Status::Granted => (false, Some(AckReason::Holding)),
