@@ -9,7 +9,7 @@ use crate::units::GenerationTime;
 /// One station's answer to another's maneuver request (paper Fig. 1.18: ItsPduHeader,
 /// GenerationTime, BasicContainer, DestinaterContainer, ManeuverContainer, AckResponse),
 /// naming the request it answers (added) so that an old answer is never taken for a new one.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Deserialize),

@@ -7,7 +7,7 @@ use crate::units::{Acceleration, GenerationTime, Heading, Speed, YawRate};
 
 /// Where a station is, sent periodically so that others know it is there (paper Fig. 1.3:
 /// ItsPduHeader, GenerationTime, BasicContainer with CurrentPosition and StationType).
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Deserialize),
@@ -32,7 +32,7 @@ pub struct Cam {
 crate::serde_support::serialize_with_optionals!(Cam { station_id, generation_time, station_type, current_position ; motion });
 
 /// How a station moves (added to the paper's CAM, after ETSI's high-frequency container).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),

@@ -10,7 +10,7 @@ use crate::units::{Acceleration, Distance, GenerationTime, Heading};
 /// What a station's sensors perceive within its observation distance (paper Fig. 1.7:
 /// ItsPduHeader, GenerationTime, BasicContainer, SensorInformationContainer,
 /// PerceivedObjectContainer, NumberOfPerceivedObjects).
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),
@@ -41,7 +41,7 @@ impl Cpm {
 }
 
 /// The sensor behind a CPM (paper Fig. 1.8: sensor_information).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),
@@ -55,7 +55,7 @@ pub struct SensorInformation {
 }
 
 /// One perceived object (paper Fig. 1.8: perceive_object, one entry of its arrays).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),
@@ -77,7 +77,7 @@ pub struct PerceivedObject {
 }
 
 /// The objects of one CPM: at most [`PerceivedObjects::MAX`] (the ASN.1 size constraint).
-#[derive(Debug, Clone, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Default)]
 pub struct PerceivedObjects(Vec<PerceivedObject>);
 
 impl PerceivedObjects {

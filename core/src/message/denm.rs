@@ -8,7 +8,7 @@ use crate::units::{Distance, InformationQuality, Timestamp, ValidityDuration};
 
 /// An alert about an event, such as a collision risk (paper Fig. 1.5: ItsPduHeader with
 /// message_type, Termination, ManagementContainer, SituationContainer).
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),
@@ -71,7 +71,7 @@ pub enum Termination {
 
 /// About the event and its detection (paper Fig. 1.6: management_container), with the
 /// fields needed to name and place the event (added, as in ETSI).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),
@@ -93,7 +93,7 @@ pub struct ManagementContainer {
 }
 
 /// What happens (paper Fig. 1.6: situation_container).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),

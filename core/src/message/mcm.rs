@@ -8,7 +8,7 @@ use crate::units::{Eta, GenerationTime};
 /// A vehicle's request to cross an intersection, and then its progress through it (paper
 /// Fig. 1.16: ItsPduHeader, GenerationTime, BasicContainer, ManeuverContainer), with what
 /// a negotiation needs (added: request id, phase, ETA, task priority, urgency).
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize, serde::Deserialize),

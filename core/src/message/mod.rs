@@ -90,7 +90,7 @@ impl core::fmt::Display for MessageKind {
 }
 
 /// Any of the five messages. In JSON it carries its kind as `"type"`.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 #[cfg_attr(
     feature = "serde",
     derive(serde::Serialize),

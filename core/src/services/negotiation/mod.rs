@@ -267,7 +267,7 @@ struct Ending {
 
 /// The intersection negotiation of one station: a vehicle's own requests, its answers to
 /// others, and — for a supervisor — the grants it gives.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct Negotiator {
     config: NegotiationConfig,
     station_id: StationId,
