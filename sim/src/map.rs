@@ -1,0 +1,422 @@
+//! The site as a lane graph: waypoints joined by directed lanes of given widths, and
+//! intersections, each a conflict zone (a disc around a waypoint) with a stop line on every
+//! lane that enters it.
+
+use core::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use coop_core::codes::Direction;
+use coop_core::ids::{EntryArm, IntersectionId};
+use coop_core::message::ManeuverContainer;
+use nalgebra::Point2;
+use thiserror::Error;
+
+/// A waypoint, by its index in the map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct NodeId(pub usize);
+
+/// A lane, by its index in the map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LaneId(pub usize);
+
+/// A one-way lane between two waypoints. A two-way aisle is two lanes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lane {
+    /// Where it starts.
+    pub from: NodeId,
+    /// Where it ends.
+    pub to: NodeId,
+    /// Its width, m: whether a robot can pass an obstacle in it.
+    pub width: f64,
+}
+
+/// An intersection: the waypoint it is built around and the radius of its conflict zone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intersection {
+    /// Its id in MCMs.
+    pub id: IntersectionId,
+    /// Its centre.
+    pub node: NodeId,
+    /// The conflict zone is the disc of this radius around the centre, m.
+    pub radius: f64,
+}
+
+/// A map that does not hold together.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum MapError {
+    /// A waypoint with a coordinate that is not a finite number.
+    #[error("waypoint {0} is not at a finite position")]
+    Waypoint(usize),
+    /// A lane from or to a waypoint that does not exist.
+    #[error("lane {lane} joins waypoint {node}, which does not exist")]
+    UnknownNode {
+        /// The lane.
+        lane: usize,
+        /// The missing waypoint.
+        node: usize,
+    },
+    /// A lane of zero length or a width that is not positive.
+    #[error("lane {0} has no length or no width")]
+    Degenerate(usize),
+    /// An intersection around a missing waypoint, or with a bad radius.
+    #[error("intersection {0}: no such waypoint, or a radius that is not positive")]
+    BadIntersection(u16),
+    /// Two intersections with one id, or around one waypoint.
+    #[error("intersection {0} is defined twice")]
+    DuplicateIntersection(u16),
+    /// A conflict zone that leaves no room for the stop line on a lane entering it.
+    #[error("intersection {intersection}: lane {lane} is shorter than the conflict zone")]
+    ZoneTooLarge {
+        /// The intersection.
+        intersection: u16,
+        /// The lane.
+        lane: usize,
+    },
+}
+
+/// The lane graph of a site.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Map {
+    waypoints: Vec<Point2<f64>>,
+    lanes: Vec<Lane>,
+    /// The lanes leaving each waypoint.
+    leaving: Vec<Vec<LaneId>>,
+    intersections: Vec<Intersection>,
+}
+
+/// A way from one waypoint to another: its lanes in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Route {
+    /// The lanes, first to last.
+    pub lanes: Vec<LaneId>,
+    /// Its length, m.
+    pub length: f64,
+}
+
+impl Map {
+    /// A checked map.
+    pub fn new(
+        waypoints: Vec<Point2<f64>>,
+        lanes: Vec<Lane>,
+        intersections: Vec<Intersection>,
+    ) -> Result<Self, MapError> {
+        if let Some(bad) = waypoints
+            .iter()
+            .position(|point| !(point.x.is_finite() && point.y.is_finite()))
+        {
+            return Err(MapError::Waypoint(bad));
+        }
+        let mut leaving = vec![Vec::new(); waypoints.len()];
+        for (index, lane) in lanes.iter().enumerate() {
+            for node in [lane.from, lane.to] {
+                if node.0 >= waypoints.len() {
+                    return Err(MapError::UnknownNode {
+                        lane: index,
+                        node: node.0,
+                    });
+                }
+            }
+            let length = (waypoints[lane.to.0] - waypoints[lane.from.0]).norm();
+            if length <= 0.0 || !(lane.width.is_finite() && lane.width > 0.0) {
+                return Err(MapError::Degenerate(index));
+            }
+            leaving[lane.from.0].push(LaneId(index));
+        }
+        let map = Self {
+            waypoints,
+            lanes,
+            leaving,
+            intersections,
+        };
+        map.check_intersections()?;
+        Ok(map)
+    }
+
+    fn check_intersections(&self) -> Result<(), MapError> {
+        for (index, intersection) in self.intersections.iter().enumerate() {
+            let id = intersection.id.0;
+            if intersection.node.0 >= self.waypoints.len()
+                || !(intersection.radius.is_finite() && intersection.radius > 0.0)
+            {
+                return Err(MapError::BadIntersection(id));
+            }
+            if self.intersections[..index]
+                .iter()
+                .any(|other| other.id == intersection.id || other.node == intersection.node)
+            {
+                return Err(MapError::DuplicateIntersection(id));
+            }
+            let touching =
+                self.lanes.iter().enumerate().filter(|(_, lane)| {
+                    lane.to == intersection.node || lane.from == intersection.node
+                });
+            for (lane, _) in touching {
+                if self.length(LaneId(lane)) <= intersection.radius {
+                    return Err(MapError::ZoneTooLarge {
+                        intersection: id,
+                        lane,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Where a waypoint is.
+    pub fn waypoint(&self, node: NodeId) -> Point2<f64> {
+        self.waypoints[node.0]
+    }
+
+    /// Every waypoint.
+    pub fn waypoints(&self) -> &[Point2<f64>] {
+        &self.waypoints
+    }
+
+    /// A lane.
+    pub fn lane(&self, lane: LaneId) -> &Lane {
+        &self.lanes[lane.0]
+    }
+
+    /// Every lane.
+    pub fn lanes(&self) -> &[Lane] {
+        &self.lanes
+    }
+
+    /// Every intersection.
+    pub fn intersections(&self) -> &[Intersection] {
+        &self.intersections
+    }
+
+    /// The intersection built around `node`, if any.
+    pub fn intersection_at(&self, node: NodeId) -> Option<&Intersection> {
+        self.intersections.iter().find(|i| i.node == node)
+    }
+
+    /// A lane's length, m.
+    pub fn length(&self, lane: LaneId) -> f64 {
+        let lane = &self.lanes[lane.0];
+        (self.waypoints[lane.to.0] - self.waypoints[lane.from.0]).norm()
+    }
+
+    /// The shortest route from `from` to `to` along the lanes' directions, if there is one
+    /// (ties broken by waypoint index, so every run plans the same route).
+    pub fn route(&self, from: NodeId, to: NodeId) -> Option<Route> {
+        #[derive(PartialEq)]
+        struct Entry(f64, NodeId);
+        impl Eq for Entry {}
+        impl Ord for Entry {
+            // A min-heap on distance, then on the waypoint.
+            fn cmp(&self, other: &Self) -> Ordering {
+                other
+                    .0
+                    .total_cmp(&self.0)
+                    .then_with(|| other.1.cmp(&self.1))
+            }
+        }
+        impl PartialOrd for Entry {
+            fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+                Some(self.cmp(other))
+            }
+        }
+        if from.0 >= self.waypoints.len() || to.0 >= self.waypoints.len() {
+            return None;
+        }
+        let mut distance = vec![f64::INFINITY; self.waypoints.len()];
+        let mut via: Vec<Option<LaneId>> = vec![None; self.waypoints.len()];
+        let mut queue = BinaryHeap::from([Entry(0.0, from)]);
+        distance[from.0] = 0.0;
+        while let Some(Entry(so_far, node)) = queue.pop() {
+            if node == to {
+                break;
+            }
+            if so_far > distance[node.0] {
+                continue;
+            }
+            for &lane in &self.leaving[node.0] {
+                let next = self.lanes[lane.0].to;
+                let through = so_far + self.length(lane);
+                if through < distance[next.0] {
+                    distance[next.0] = through;
+                    via[next.0] = Some(lane);
+                    queue.push(Entry(through, next));
+                }
+            }
+        }
+        if !distance[to.0].is_finite() {
+            return None;
+        }
+        let mut lanes = Vec::new();
+        let mut node = to;
+        while let Some(lane) = via[node.0] {
+            lanes.push(lane);
+            node = self.lanes[lane.0].from;
+        }
+        lanes.reverse();
+        Some(Route {
+            lanes,
+            length: distance[to.0],
+        })
+    }
+
+    /// The maneuver of a robot that enters the intersection at the end of `incoming` and
+    /// leaves it by `outgoing`, as its MCM states it: the arm it comes from (0 east,
+    /// 1 north, 2 west, 3 south, as `ConflictTable::four_way` numbers them) and where it
+    /// turns. `None` if the two lanes do not meet at an intersection.
+    pub fn maneuver(&self, incoming: LaneId, outgoing: LaneId) -> Option<ManeuverContainer> {
+        let (into, out) = (&self.lanes[incoming.0], &self.lanes[outgoing.0]);
+        if into.to != out.from {
+            return None;
+        }
+        let intersection = self.intersection_at(into.to)?;
+        let centre = self.waypoint(intersection.node);
+        let from = self.waypoint(into.from) - centre;
+        let arm = (from.y.atan2(from.x) / FRAC_PI_2).round().rem_euclid(4.0);
+        let heading_in = angle(self.waypoint(into.to) - self.waypoint(into.from));
+        let heading_out = angle(self.waypoint(out.to) - self.waypoint(out.from));
+        let turn = (heading_out - heading_in + PI).rem_euclid(TAU) - PI;
+        let direction = if turn.abs() <= FRAC_PI_4 {
+            Direction::Straight
+        } else if turn > 0.0 || turn.abs() > 3.0 * FRAC_PI_4 {
+            // Counter-clockwise is left; a U-turn crosses like a left turn.
+            Direction::Left
+        } else {
+            Direction::Right
+        };
+        Some(ManeuverContainer {
+            id_intersection: intersection.id,
+            direction,
+            // In 0..4 by construction.
+            entry_arm: EntryArm(arm as u8),
+        })
+    }
+}
+
+fn angle(vector: nalgebra::Vector2<f64>) -> f64 {
+    vector.y.atan2(vector.x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A plus-shaped crossroads: centre 0, arms east 1, north 2, west 3, south 4, 10 m
+    /// each, two-way, with a 2 m conflict zone.
+    fn crossroads() -> Map {
+        let points = [
+            (0.0, 0.0),
+            (10.0, 0.0),
+            (0.0, 10.0),
+            (-10.0, 0.0),
+            (0.0, -10.0),
+        ];
+        let waypoints = points.iter().map(|&(x, y)| Point2::new(x, y)).collect();
+        let lanes = (1..=4)
+            .flat_map(|arm| {
+                [
+                    Lane {
+                        from: NodeId(arm),
+                        to: NodeId(0),
+                        width: 2.0,
+                    },
+                    Lane {
+                        from: NodeId(0),
+                        to: NodeId(arm),
+                        width: 2.0,
+                    },
+                ]
+            })
+            .collect();
+        let zone = Intersection {
+            id: IntersectionId(7),
+            node: NodeId(0),
+            radius: 2.0,
+        };
+        Map::new(waypoints, lanes, vec![zone]).unwrap()
+    }
+
+    /// The lane from arm waypoint `arm` into the centre, and from the centre out to it.
+    fn into(arm: usize) -> LaneId {
+        LaneId((arm - 1) * 2)
+    }
+    fn out(arm: usize) -> LaneId {
+        LaneId((arm - 1) * 2 + 1)
+    }
+
+    #[test]
+    fn routes_follow_the_lanes() {
+        let map = crossroads();
+        let route = map.route(NodeId(1), NodeId(3)).unwrap();
+        assert_eq!(route.lanes, vec![into(1), out(3)]);
+        assert!((route.length - 20.0).abs() < 1e-12);
+        assert_eq!(map.route(NodeId(1), NodeId(1)).unwrap().lanes, vec![]);
+        // One-way: without the lanes out of the centre, nothing is reachable from it.
+        let one_way = Map::new(
+            map.waypoints().to_vec(),
+            (1..=4).map(|arm| *map.lane(into(arm))).collect(),
+            vec![],
+        )
+        .unwrap();
+        assert_eq!(one_way.route(NodeId(0), NodeId(1)), None);
+        assert_eq!(one_way.route(NodeId(1), NodeId(9)), None);
+    }
+
+    #[test]
+    fn maneuvers_name_the_arm_and_the_turn_as_the_conflict_table_does() {
+        let map = crossroads();
+        let m = |from, to| map.maneuver(into(from), out(to)).unwrap();
+        // From the east (arm waypoint 1), heading west.
+        assert_eq!(m(1, 3).entry_arm, EntryArm(0));
+        assert_eq!(m(1, 3).direction, Direction::Straight);
+        assert_eq!(m(1, 4).direction, Direction::Left); // west, then south
+        assert_eq!(m(1, 2).direction, Direction::Right); // west, then north
+        assert_eq!(m(1, 1).direction, Direction::Left); // a U-turn
+        assert_eq!(m(2, 4).entry_arm, EntryArm(1));
+        assert_eq!(m(3, 1).entry_arm, EntryArm(2));
+        assert_eq!(m(4, 2).entry_arm, EntryArm(3));
+        assert_eq!(m(4, 2).id_intersection, IntersectionId(7));
+        assert_eq!(
+            map.maneuver(out(1), into(1)),
+            None,
+            "they meet at no intersection"
+        );
+    }
+
+    #[test]
+    fn broken_maps_are_refused() {
+        let map = crossroads();
+        let waypoints = map.waypoints().to_vec();
+        let lanes = map.lanes().to_vec();
+        let zone = map.intersections()[0];
+        let mut bad_lane = lanes.clone();
+        bad_lane[0].to = NodeId(40);
+        assert_eq!(
+            Map::new(waypoints.clone(), bad_lane, vec![]),
+            Err(MapError::UnknownNode { lane: 0, node: 40 })
+        );
+        let mut thin = lanes.clone();
+        thin[3].width = 0.0;
+        assert_eq!(
+            Map::new(waypoints.clone(), thin, vec![]),
+            Err(MapError::Degenerate(3))
+        );
+        let huge = Intersection {
+            radius: 10.0,
+            ..zone
+        };
+        assert!(matches!(
+            Map::new(waypoints.clone(), lanes.clone(), vec![huge]),
+            Err(MapError::ZoneTooLarge {
+                intersection: 7,
+                ..
+            })
+        ));
+        assert_eq!(
+            Map::new(waypoints.clone(), lanes.clone(), vec![zone, zone]),
+            Err(MapError::DuplicateIntersection(7))
+        );
+        let mut nowhere = waypoints;
+        nowhere[2].y = f64::NAN;
+        assert_eq!(Map::new(nowhere, lanes, vec![]), Err(MapError::Waypoint(2)));
+    }
+}
