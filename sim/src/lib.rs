@@ -5,6 +5,7 @@
 #![forbid(unsafe_code)]
 
 pub mod map;
+pub mod mission;
 pub mod motion;
 pub mod path;
 pub mod sensors;
