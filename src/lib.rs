@@ -46,6 +46,7 @@ pub use coop_core::{Bounded, RangeError, codes, ids, keys, nalgebra, position, u
 
 pub mod receive;
 pub mod runtime;
+pub mod sim;
 pub mod station;
 
 /// The cooperative services (sans IO: CA, DEN, CP, the local dynamic map) and the core

@@ -163,6 +163,39 @@ impl Map {
         Ok(())
     }
 
+    /// A plus-shaped crossroads: centre waypoint 0, arm ends east 1, north 2, west 3 and
+    /// south 4, each `arm` metres away along a two-way aisle of two lanes `lane_width`
+    /// wide (into the centre: lane `2·(k − 1)`, out to arm k: lane `2·(k − 1) + 1`), and a
+    /// conflict zone of `radius` around the centre.
+    ///
+    /// # Errors
+    /// [`MapError`] for sizes the map cannot hold (a zone as long as an arm).
+    pub fn crossroads(
+        id: IntersectionId,
+        arm: f64,
+        radius: f64,
+        lane_width: f64,
+    ) -> Result<Self, MapError> {
+        let points = [(0.0, 0.0), (arm, 0.0), (0.0, arm), (-arm, 0.0), (0.0, -arm)];
+        let waypoints = points.iter().map(|&(x, y)| Point2::new(x, y)).collect();
+        let lanes = (1..=4)
+            .flat_map(|end| {
+                let lane = |from, to| Lane {
+                    from: NodeId(from),
+                    to: NodeId(to),
+                    width: lane_width,
+                };
+                [lane(end, 0), lane(0, end)]
+            })
+            .collect();
+        let zone = Intersection {
+            id,
+            node: NodeId(0),
+            radius,
+        };
+        Self::new(waypoints, lanes, vec![zone])
+    }
+
     /// Where a waypoint is.
     pub fn waypoint(&self, node: NodeId) -> Point2<f64> {
         self.waypoints[node.0]
@@ -197,6 +230,22 @@ impl Map {
     pub fn length(&self, lane: LaneId) -> f64 {
         let lane = &self.lanes[lane.0];
         (self.waypoints[lane.to.0] - self.waypoints[lane.from.0]).norm()
+    }
+
+    /// Where a robot drives a lane: from its start to its end, kept to the right half of
+    /// a two-way aisle (a lane whose reverse is also in the map) by half the lane's width.
+    pub fn lane_ends(&self, lane: LaneId) -> (Point2<f64>, Point2<f64>) {
+        let Lane { from, to, width } = self.lanes[lane.0];
+        let (a, b) = (self.waypoints[from.0], self.waypoints[to.0]);
+        let two_way = self.leaving[to.0]
+            .iter()
+            .any(|&other| self.lanes[other.0].to == from);
+        if !two_way {
+            return (a, b);
+        }
+        let along = (b - a).normalize();
+        let right = nalgebra::Vector2::new(along.y, -along.x) * (width / 2.0);
+        (a + right, b + right)
     }
 
     /// The shortest route from `from` to `to` along the lanes' directions, if there is one
@@ -300,39 +349,9 @@ fn angle(vector: nalgebra::Vector2<f64>) -> f64 {
 mod tests {
     use super::*;
 
-    /// A plus-shaped crossroads: centre 0, arms east 1, north 2, west 3, south 4, 10 m
-    /// each, two-way, with a 2 m conflict zone.
+    /// A plus-shaped crossroads with 10 m arms and a 2 m conflict zone.
     fn crossroads() -> Map {
-        let points = [
-            (0.0, 0.0),
-            (10.0, 0.0),
-            (0.0, 10.0),
-            (-10.0, 0.0),
-            (0.0, -10.0),
-        ];
-        let waypoints = points.iter().map(|&(x, y)| Point2::new(x, y)).collect();
-        let lanes = (1..=4)
-            .flat_map(|arm| {
-                [
-                    Lane {
-                        from: NodeId(arm),
-                        to: NodeId(0),
-                        width: 2.0,
-                    },
-                    Lane {
-                        from: NodeId(0),
-                        to: NodeId(arm),
-                        width: 2.0,
-                    },
-                ]
-            })
-            .collect();
-        let zone = Intersection {
-            id: IntersectionId(7),
-            node: NodeId(0),
-            radius: 2.0,
-        };
-        Map::new(waypoints, lanes, vec![zone]).unwrap()
+        Map::crossroads(IntersectionId(7), 10.0, 2.0, 2.0).unwrap()
     }
 
     /// The lane from arm waypoint `arm` into the centre, and from the centre out to it.
@@ -379,6 +398,21 @@ mod tests {
             map.maneuver(out(1), into(1)),
             None,
             "they meet at no intersection"
+        );
+    }
+
+    #[test]
+    fn two_way_aisles_are_driven_on_the_right() {
+        let map = crossroads();
+        // Into the centre from the east: heading west, the right is north.
+        let (from, to) = map.lane_ends(into(1));
+        assert_eq!((from, to), (Point2::new(10.0, 1.0), Point2::new(0.0, 1.0)));
+        // Out to the east: heading east, the right is south.
+        assert_eq!(map.lane_ends(out(1)).1, Point2::new(10.0, -1.0));
+        let one_way = Map::new(map.waypoints().to_vec(), vec![*map.lane(into(2))], vec![]).unwrap();
+        assert_eq!(
+            one_way.lane_ends(LaneId(0)),
+            (Point2::new(0.0, 10.0), Point2::new(0.0, 0.0))
         );
     }
 

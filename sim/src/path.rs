@@ -32,16 +32,23 @@ pub struct Path {
 }
 
 impl Path {
-    /// Lays `route` out from `start`. A route with no lanes is a path of one point.
+    /// Lays `route` out from `start`. A route with no lanes is a path of one point. On a
+    /// two-way aisle the path keeps to the right half ([`Map::lane_ends`]); it crosses from
+    /// one lane's end to the next one's start inside the intersection.
     pub fn new(map: &Map, start: NodeId, route: &Route) -> Self {
-        let mut points = vec![map.waypoint(start)];
-        let mut at = vec![0.0];
-        let mut crossings = Vec::new();
+        let mut path = Self {
+            points: Vec::new(),
+            at: Vec::new(),
+            crossings: Vec::new(),
+        };
+        if route.lanes.is_empty() {
+            path.extend(map.waypoint(start));
+        }
         for (index, &lane) in route.lanes.iter().enumerate() {
-            let end = map.waypoint(map.lane(lane).to);
-            let along = at[at.len() - 1] + map.length(lane);
-            points.push(end);
-            at.push(along);
+            let (from, to) = map.lane_ends(lane);
+            path.extend(from);
+            let lane_start = path.length();
+            path.extend(to);
             // The end of every lane but the last may be an intersection the path crosses.
             let Some(&next) = route.lanes.get(index + 1) else {
                 continue;
@@ -50,19 +57,32 @@ impl Path {
                 let radius = map
                     .intersection_at(map.lane(lane).to)
                     .map_or(0.0, |intersection| intersection.radius);
-                let zone_start = along - radius;
-                crossings.push(Crossing {
+                let arrive = path.length();
+                let leave = arrive + (map.lane_ends(next).0 - to).norm();
+                let zone_start = arrive - radius;
+                path.crossings.push(Crossing {
                     maneuver,
-                    stop_line: (zone_start - STOP_LINE_MARGIN).max(at[at.len() - 2]),
+                    stop_line: (zone_start - STOP_LINE_MARGIN).max(lane_start),
                     zone_start,
-                    zone_end: along + radius,
+                    zone_end: leave + radius,
                 });
             }
         }
-        Self {
-            points,
-            at,
-            crossings,
+        path
+    }
+
+    /// Continues the polyline to `point` (nothing if it is already there).
+    fn extend(&mut self, point: Point2<f64>) {
+        match self.points.last() {
+            None => {
+                self.points.push(point);
+                self.at.push(0.0);
+            }
+            Some(&last) if last != point => {
+                self.at.push(self.length() + (point - last).norm());
+                self.points.push(point);
+            }
+            Some(_) => {}
         }
     }
 

@@ -9,6 +9,7 @@ mod hex;
 mod net;
 #[cfg(feature = "zenoh")]
 mod publish;
+mod sim;
 #[cfg(feature = "zenoh")]
 mod spy;
 #[cfg(feature = "zenoh")]
@@ -42,6 +43,8 @@ enum Command {
     /// Print the live traffic under a key expression, decoded whatever its codec.
     #[cfg(feature = "zenoh")]
     Spy(spy::SpyArgs),
+    /// Simulate a scenario under each policy on a virtual clock and compare them.
+    Sim(sim::SimArgs),
 }
 
 /// Errors that end a command.
@@ -73,6 +76,9 @@ enum CliError {
     /// The transport failed.
     #[error("{0}")]
     Transport(#[from] coop::transport::TransportError),
+    /// The simulation could not run.
+    #[error("sim: {0}")]
+    Sim(String),
     /// Reading stdin or writing stdout failed.
     #[error("{0}")]
     Io(#[from] io::Error),
@@ -96,6 +102,7 @@ pub(crate) fn main() -> ExitCode {
         Command::Pub(args) => publish::run(args),
         #[cfg(feature = "zenoh")]
         Command::Spy(args) => spy::run(args),
+        Command::Sim(args) => sim::run_command(args, io::stdout().lock()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

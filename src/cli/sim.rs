@@ -1,0 +1,142 @@
+//! `coop sim`: runs a scenario under each policy asked for, on the virtual clock, and
+//! prints one line per (policy, seed).
+
+use std::io::Write;
+use std::time::Duration;
+
+use clap::{Args, ValueEnum};
+use coop::codec::CodecId;
+use coop::sim::{RunReport, SimOptions, SimPolicy, run, scenario};
+use coop::transport::memory::{Loss, Netem};
+
+use super::{CliError, codec_of};
+
+#[derive(Debug, Args)]
+pub(super) struct SimArgs {
+    /// The scenario (built in: crossroads).
+    #[arg(default_value = "crossroads")]
+    scenario: String,
+    /// The first seed of the network emulator.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// How many seeds, from --seed on.
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
+    /// Who decides at intersections; `all` compares the baseline and every policy.
+    #[arg(long, value_enum, default_value = "all")]
+    policy: PolicyArg,
+    /// The probability that a message is lost on a link, 0 to 1.
+    #[arg(long, default_value_t = 0.0)]
+    loss: f64,
+    /// One-way latency of every link, ms.
+    #[arg(long, default_value_t = 2)]
+    latency: u64,
+    /// The longest a run may last, simulated seconds.
+    #[arg(long, default_value_t = 120)]
+    duration: u64,
+    /// The wire codec: uper, bincode or json.
+    #[arg(long, default_value = "uper")]
+    codec: CodecId,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PolicyArg {
+    None,
+    Strong,
+    Supervisor,
+    Priority,
+    All,
+}
+
+impl PolicyArg {
+    fn policies(self) -> Vec<SimPolicy> {
+        match self {
+            Self::None => vec![SimPolicy::None],
+            Self::Strong => vec![SimPolicy::Strong],
+            Self::Supervisor => vec![SimPolicy::Supervisor],
+            Self::Priority => vec![SimPolicy::Priority],
+            Self::All => vec![
+                SimPolicy::None,
+                SimPolicy::Strong,
+                SimPolicy::Supervisor,
+                SimPolicy::Priority,
+            ],
+        }
+    }
+}
+
+pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), CliError> {
+    codec_of(args.codec)?;
+    let scenario = match args.scenario.as_str() {
+        "crossroads" => scenario::crossroads().map_err(|error| CliError::Sim(error.to_string()))?,
+        other => {
+            return Err(CliError::Sim(format!(
+                "unknown scenario {other:?} (built in: crossroads)"
+            )));
+        }
+    };
+    if !(0.0..=1.0).contains(&args.loss) || args.seeds == 0 || args.duration == 0 {
+        return Err(CliError::Sim(
+            "--loss must be within 0..=1, --seeds and --duration above 0".to_owned(),
+        ));
+    }
+    let netem = Netem {
+        loss: if args.loss > 0.0 {
+            Loss::Random(args.loss)
+        } else {
+            Loss::None
+        },
+        ..Netem::delay(Duration::from_millis(args.latency))
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .build()
+        .map_err(CliError::Io)?;
+    writeln!(
+        out,
+        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>10} {:>6} {:>9} {:>9}",
+        "policy",
+        "seed",
+        "collisions",
+        "violations",
+        "deadlocks",
+        "missions",
+        "mean wait",
+        "stops",
+        "messages",
+        "time"
+    )?;
+    for policy in args.policy.policies() {
+        for seed in args.seed..args.seed.saturating_add(args.seeds) {
+            let options = SimOptions {
+                seed,
+                netem,
+                duration: Duration::from_secs(args.duration),
+                codec: args.codec,
+                ..SimOptions::default()
+            };
+            let report = runtime
+                .block_on(run(&scenario, policy, &options))
+                .map_err(|error| CliError::Sim(error.to_string()))?;
+            write_line(&mut out, &report)?;
+        }
+    }
+    Ok(())
+}
+
+fn write_line(out: &mut impl Write, report: &RunReport) -> std::io::Result<()> {
+    let policy = format!("{:?}", report.policy).to_lowercase();
+    writeln!(
+        out,
+        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>8.2} s {:>6} {:>9} {:>7.1} s",
+        policy,
+        report.seed,
+        report.collisions,
+        report.conflict_zone_violations + report.entered_without_grant,
+        report.deadlocks,
+        report.missions_completed,
+        report.mean_intersection_wait_s,
+        report.stops,
+        report.messages,
+        report.elapsed_s
+    )
+}

@@ -1,0 +1,85 @@
+//! The simulator's crossroads (the paper's Gazebo test): four robots, one per arm, cross
+//! at once. Every robot is a real core station on the virtual-clock memory bus, every
+//! message UPER-encoded.
+
+use std::time::Duration;
+
+use coop::sim::{RunReport, SimOptions, SimPolicy, run, scenario};
+use coop::transport::memory::{Loss, Netem};
+
+const COOPERATIVE: [SimPolicy; 3] = [
+    SimPolicy::Priority,
+    SimPolicy::Strong,
+    SimPolicy::Supervisor,
+];
+
+async fn crossroads(policy: SimPolicy, options: &SimOptions) -> RunReport {
+    let scenario = scenario::crossroads().expect("a valid scenario");
+    let report = run(&scenario, policy, options).await.expect("a run");
+    println!("{report:?}");
+    report
+}
+
+fn assert_safe_and_done(report: &RunReport) {
+    assert_eq!(report.collisions, 0, "{report:?}");
+    assert_eq!(report.conflict_zone_violations, 0, "{report:?}");
+    assert_eq!(report.entered_without_grant, 0, "{report:?}");
+    assert_eq!(report.deadlocks, 0, "{report:?}");
+    assert_eq!(report.missions_completed, 4, "{report:?}");
+}
+
+#[tokio::test]
+async fn every_cooperative_policy_crosses_four_robots_safely() {
+    for policy in COOPERATIVE {
+        for seed in 1..=3 {
+            let options = SimOptions {
+                seed,
+                ..SimOptions::default()
+            };
+            assert_safe_and_done(&crossroads(policy, &options).await);
+        }
+    }
+}
+
+#[tokio::test]
+async fn with_thirty_percent_loss_they_still_cross_safely() {
+    for policy in COOPERATIVE {
+        for seed in 1..=3 {
+            let netem = Netem {
+                loss: Loss::Random(0.3),
+                ..Netem::delay(Duration::from_millis(2))
+            };
+            let options = SimOptions {
+                seed,
+                netem,
+                ..SimOptions::default()
+            };
+            assert_safe_and_done(&crossroads(policy, &options).await);
+        }
+    }
+}
+
+#[tokio::test]
+async fn without_cooperation_robots_meet_in_the_conflict_zone() {
+    let report = crossroads(SimPolicy::None, &SimOptions::default()).await;
+    assert!(
+        report.conflict_zone_violations > 0 || report.deadlocks > 0,
+        "the baseline should show what negotiation prevents: {report:?}"
+    );
+}
+
+#[tokio::test]
+async fn the_same_seed_gives_the_same_run() {
+    let netem = Netem {
+        loss: Loss::Random(0.2),
+        ..Netem::delay(Duration::from_millis(2))
+    };
+    let options = SimOptions {
+        seed: 7,
+        netem,
+        ..SimOptions::default()
+    };
+    let first = crossroads(SimPolicy::Priority, &options).await;
+    let second = crossroads(SimPolicy::Priority, &options).await;
+    assert_eq!(first, second);
+}
