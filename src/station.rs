@@ -383,8 +383,9 @@ impl Station {
         self.inner.counters.snapshot()
     }
 
-    /// Publishes one of this station's messages on its key.
-    pub fn publish(&self, message: &Message) -> Result<(), PublishError> {
+    /// Publishes one of this station's messages on its key; returns the size of its
+    /// encoding, in bytes.
+    pub fn publish(&self, message: &Message) -> Result<usize, PublishError> {
         let inner = &*self.inner;
         if message.station_id() != inner.station_id {
             return Err(PublishError::NotOwnMessage {
@@ -395,9 +396,10 @@ impl Station {
         let publisher = self.publisher(Topic::of(message), QosClass::of(message.kind()))?;
         let mut payload = Vec::with_capacity(64);
         inner.codec.encode_into(message, &mut payload);
+        let size = payload.len();
         publisher.put(payload)?;
         inner.counters.published.fetch_add(1, Ordering::Relaxed);
-        Ok(())
+        Ok(size)
     }
 
     /// The publisher of a topic, declared the first time. The lock is not held while

@@ -4,9 +4,27 @@
 use std::process::{Command, Output};
 
 fn coop_sim(args: &[&str]) -> Output {
+    static RUNS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let run = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let out = out_dir(&format!("run{run}"));
+    let output = coop_sim_into(&out, args);
+    let _ = std::fs::remove_dir_all(&out);
+    output
+}
+
+/// A fresh directory for one test's report.
+fn out_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("coop-cli-sim-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn coop_sim_into(out: &std::path::Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_coop"))
         .arg("sim")
         .args(args)
+        .arg("--out")
+        .arg(out)
         .output()
         .expect("coop runs")
 }
@@ -16,6 +34,7 @@ fn rows(stdout: &[u8]) -> Vec<(String, u64, u64, u64, u64)> {
     let text = String::from_utf8(stdout.to_vec()).expect("UTF-8");
     text.lines()
         .skip(1)
+        .filter(|line| !line.starts_with("report: "))
         .map(|line| {
             let cells: Vec<&str> = line.split_whitespace().collect();
             let number = |i: usize| cells[i].parse::<u64>().expect("a count");
@@ -56,11 +75,59 @@ fn the_comparison_shows_what_cooperation_prevents() {
 }
 
 #[test]
+fn report_json_holds_one_entry_per_policy_and_seed() {
+    let out = out_dir("report");
+    let output = coop_sim_into(&out, &["--policy", "all", "--seeds", "2"]);
+    assert!(output.status.success(), "{output:?}");
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
+    let report: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let runs = report["runs"].as_array().expect("a list of runs");
+    assert_eq!(runs.len(), 8);
+    let table = rows(&output.stdout);
+    for (run, (policy, collisions, violations, _, missions)) in runs.iter().zip(&table) {
+        assert_eq!(run["policy"], policy.as_str());
+        assert_eq!(run["collisions"], *collisions);
+        assert_eq!(run["missions_completed"], *missions);
+        let entries = run["entered_without_grant"].as_u64().expect("a count");
+        assert_eq!(
+            run["conflict_zone_violations"]
+                .as_u64()
+                .map(|v| v + entries),
+            Some(*violations)
+        );
+        for field in [
+            "deadlocks",
+            "mean_intersection_wait_s",
+            "stops",
+            "distance_m",
+            "seed",
+        ] {
+            assert!(run[field].is_number(), "{field}: {run}");
+        }
+        // Every robot sends CAMs; the bytes are the encoded sizes.
+        let cams = run["messages"]["cam"].as_u64().expect("CAMs counted");
+        let bytes = run["bytes"]["cam"].as_u64().expect("CAM bytes counted");
+        assert!(cams > 0 && bytes > cams, "{run}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
 fn the_same_command_prints_the_same_table() {
     let args = ["--policy", "priority", "--loss", "0.2", "--seed", "5"];
     let first = coop_sim(&args);
     assert!(first.status.success(), "{first:?}");
-    assert_eq!(first.stdout, coop_sim(&args).stdout);
+    // The table, every column; the last line names the report's directory.
+    let table = |output: &Output| {
+        let text = String::from_utf8_lossy(&output.stdout).into_owned();
+        text.lines()
+            .filter(|line| !line.starts_with("report: "))
+            .map(str::to_owned)
+            .collect::<Vec<_>>()
+    };
+    let lines = table(&first);
+    assert_eq!(lines.len(), 2, "{lines:?}");
+    assert_eq!(lines, table(&coop_sim(&args)));
 }
 
 #[test]

@@ -83,3 +83,37 @@ async fn the_same_seed_gives_the_same_run() {
     let second = crossroads(SimPolicy::Priority, &options).await;
     assert_eq!(first, second);
 }
+
+#[tokio::test]
+async fn traffic_is_counted_per_kind_in_true_encoded_bytes() {
+    use coop::MessageKind;
+    use coop::codec::CodecId;
+    let uper = crossroads(SimPolicy::Priority, &SimOptions::default()).await;
+    let json_options = SimOptions {
+        codec: CodecId::Json,
+        ..SimOptions::default()
+    };
+    let json = crossroads(SimPolicy::Priority, &json_options).await;
+    let total: u64 = uper.traffic.values().map(|t| t.messages).sum();
+    assert_eq!(
+        total, uper.messages,
+        "every published message is counted once"
+    );
+    for kind in [MessageKind::Cam, MessageKind::Mcm, MessageKind::AckMcm] {
+        let (u, j) = (uper.traffic[&kind], json.traffic[&kind]);
+        assert!(u.messages > 0, "{kind:?}: {uper:?}");
+        // The codec changes the bytes, not what the stations do.
+        assert_eq!(u.messages, j.messages, "{kind:?}");
+        assert!(
+            j.bytes > 5 * u.bytes,
+            "{kind:?}: JSON {} B, UPER {} B",
+            j.bytes,
+            u.bytes
+        );
+    }
+    let baseline = crossroads(SimPolicy::None, &SimOptions::default()).await;
+    assert!(
+        !baseline.traffic.contains_key(&MessageKind::Mcm),
+        "{baseline:?}"
+    );
+}

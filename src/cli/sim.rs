@@ -2,6 +2,7 @@
 //! prints one line per (policy, seed).
 
 use std::io::Write;
+use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
@@ -37,6 +38,9 @@ pub(super) struct SimArgs {
     /// The wire codec: uper, bincode or json.
     #[arg(long, default_value = "uper")]
     codec: CodecId,
+    /// Where `report.json` goes.
+    #[arg(long, default_value = "target/coop-sim")]
+    out: PathBuf,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -88,12 +92,13 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         },
         ..Netem::delay(Duration::from_millis(args.latency))
     };
+    let mut runs = Vec::new();
     let runtime = tokio::runtime::Builder::new_current_thread()
         .build()
         .map_err(CliError::Io)?;
     writeln!(
         out,
-        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>10} {:>6} {:>9} {:>9}",
+        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>10} {:>6} {:>9} {:>9} {:>9}",
         "policy",
         "seed",
         "collisions",
@@ -103,6 +108,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         "mean wait",
         "stops",
         "messages",
+        "bytes",
         "time"
     )?;
     for policy in args.policy.policies() {
@@ -118,16 +124,58 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
                 .block_on(run(&scenario, policy, &options))
                 .map_err(|error| CliError::Sim(error.to_string()))?;
             write_line(&mut out, &report)?;
+            runs.push(run_json(&report));
         }
     }
+    let report = serde_json::json!({ "scenario": scenario.name, "runs": runs });
+    std::fs::create_dir_all(&args.out)?;
+    let path = args.out.join("report.json");
+    let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Sim(e.to_string()))?;
+    std::fs::write(&path, text + "\n")?;
+    writeln!(out, "report: {}", path.display())?;
     Ok(())
 }
 
+/// One entry of `report.json`'s `runs`.
+fn run_json(report: &RunReport) -> serde_json::Value {
+    let per_kind = |field: fn(&coop::runtime::Traffic) -> u64| {
+        report
+            .traffic
+            .iter()
+            .map(|(kind, traffic)| {
+                (
+                    kind.name().to_owned(),
+                    serde_json::Value::from(field(traffic)),
+                )
+            })
+            .collect::<serde_json::Map<_, _>>()
+    };
+    serde_json::json!({
+        "policy": policy_name(report),
+        "seed": report.seed,
+        "collisions": report.collisions,
+        "conflict_zone_violations": report.conflict_zone_violations,
+        "entered_without_grant": report.entered_without_grant,
+        "deadlocks": report.deadlocks,
+        "missions_completed": report.missions_completed,
+        "mean_intersection_wait_s": report.mean_intersection_wait_s,
+        "stops": report.stops,
+        "distance_m": report.distance_m,
+        "messages": per_kind(|t| t.messages),
+        "bytes": per_kind(|t| t.bytes),
+        "simulated_s": report.elapsed_s,
+    })
+}
+
+fn policy_name(report: &RunReport) -> String {
+    format!("{:?}", report.policy).to_lowercase()
+}
+
 fn write_line(out: &mut impl Write, report: &RunReport) -> std::io::Result<()> {
-    let policy = format!("{:?}", report.policy).to_lowercase();
+    let policy = policy_name(report);
     writeln!(
         out,
-        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>8.2} s {:>6} {:>9} {:>7.1} s",
+        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>8.2} s {:>6} {:>9} {:>9} {:>7.1} s",
         policy,
         report.seed,
         report.collisions,
@@ -137,6 +185,7 @@ fn write_line(out: &mut impl Write, report: &RunReport) -> std::io::Result<()> {
         report.mean_intersection_wait_s,
         report.stops,
         report.messages,
+        report.traffic.values().map(|t| t.bytes).sum::<u64>(),
         report.elapsed_s
     )
 }

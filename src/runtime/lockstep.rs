@@ -6,7 +6,9 @@ use std::time::Duration;
 
 use coop_codecs::CodecId;
 use coop_core::keys::Selection;
-use coop_core::message::Message;
+use std::collections::BTreeMap;
+
+use coop_core::message::{Message, MessageKind};
 use coop_core::station::{Station as Core, StationEvent};
 use coop_core::units::Timestamp;
 use coop_transport::memory::MemoryBus;
@@ -22,14 +24,29 @@ struct Member {
     inbound: Subscription<Message>,
     events: Vec<(Timestamp, StationEvent)>,
     publish_failures: u64,
+    traffic: BTreeMap<MessageKind, Traffic>,
+}
+
+/// What the stations of a run sent of one kind of message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Traffic {
+    /// Messages published.
+    pub messages: u64,
+    /// Their encoded size, in bytes.
+    pub bytes: u64,
 }
 
 impl Member {
     /// Publishes what the core has to send and keeps its events.
     fn flush(&mut self, now: Timestamp) {
         while let Some(outgoing) = self.core.poll_transmit() {
-            if self.network.publish(&outgoing.message).is_err() {
-                self.publish_failures += 1;
+            match self.network.publish(&outgoing.message) {
+                Ok(size) => {
+                    let traffic = self.traffic.entry(outgoing.message.kind()).or_default();
+                    traffic.messages += 1;
+                    traffic.bytes += u64::try_from(size).unwrap_or(u64::MAX);
+                }
+                Err(_) => self.publish_failures += 1,
             }
         }
         while let Some(event) = self.core.poll_event() {
@@ -91,6 +108,7 @@ impl Lockstep {
             inbound,
             events: Vec::new(),
             publish_failures: 0,
+            traffic: BTreeMap::new(),
         });
         Ok(self.members.len() - 1)
     }
@@ -131,6 +149,17 @@ impl Lockstep {
     /// If there is no station `index`.
     pub fn take_events(&mut self, index: usize) -> Vec<(Timestamp, StationEvent)> {
         std::mem::take(&mut self.members[index].events)
+    }
+
+    /// What the stations published so far, per kind of message.
+    pub fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {
+        let mut total: BTreeMap<MessageKind, Traffic> = BTreeMap::new();
+        for (kind, traffic) in self.members.iter().flat_map(|m| &m.traffic) {
+            let sum = total.entry(*kind).or_default();
+            sum.messages += traffic.messages;
+            sum.bytes += traffic.bytes;
+        }
+        total
     }
 
     /// Messages the bus would not take, over all stations.

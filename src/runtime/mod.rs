@@ -52,7 +52,7 @@ use tokio::sync::{Notify, mpsc, oneshot};
 use crate::station::{Station, StationError};
 
 mod lockstep;
-pub use lockstep::Lockstep;
+pub use lockstep::{Lockstep, Traffic};
 
 /// How many events wait for [`Runtime::next_event`]; more are dropped and counted (the
 /// current advice is always [`Runtime::advice`]).

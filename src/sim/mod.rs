@@ -12,7 +12,7 @@ use std::time::Duration;
 use coop_codecs::CodecId;
 use coop_core::codes::StationType;
 use coop_core::ids::{IntersectionId, StationId, TaskPriority, Urgency};
-use coop_core::message::Motion;
+use coop_core::message::{MessageKind, Motion};
 use coop_core::position::Position;
 use coop_core::services::negotiation::{CrossingRequest, NegotiationConfig, Policy, Status};
 use coop_core::station::{Station as Core, StationConfig};
@@ -25,7 +25,7 @@ use coop_sim::world::{Command, Robot, World};
 use coop_transport::memory::{MemoryBus, Netem};
 use nalgebra::Point2;
 
-use crate::runtime::{Lockstep, RuntimeError};
+use crate::runtime::{Lockstep, RuntimeError, Traffic};
 pub use scenario::Scenario;
 
 /// Who decides at intersections in a run.
@@ -91,8 +91,10 @@ pub struct RunReport {
     pub stops: u64,
     /// Distance driven, over all robots, m.
     pub distance_m: f64,
-    /// Messages published.
+    /// Messages published, over all kinds.
     pub messages: u64,
+    /// Messages and encoded bytes, per kind.
+    pub traffic: BTreeMap<MessageKind, Traffic>,
     /// The simulated time the run took, s.
     pub elapsed_s: f64,
 }
@@ -204,6 +206,7 @@ pub async fn run(
         stops: 0,
         distance_m: 0.0,
         messages: 0,
+        traffic: BTreeMap::new(),
         elapsed_s: 0.0,
     };
     let dt = options.step.as_secs_f64();
@@ -294,6 +297,7 @@ pub async fn run(
     }
     report.collisions = world.collisions;
     report.messages = lockstep.bus().stats().published;
+    report.traffic = lockstep.traffic();
     report.elapsed_s = t;
     Ok(report)
 }
