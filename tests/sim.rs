@@ -14,58 +14,70 @@ const COOPERATIVE: [SimPolicy; 3] = [
 ];
 
 async fn crossroads(policy: SimPolicy, options: &SimOptions) -> RunReport {
-    let scenario = scenario::crossroads().expect("a valid scenario");
+    simulate("crossroads", policy, options).await
+}
+
+async fn simulate(name: &str, policy: SimPolicy, options: &SimOptions) -> RunReport {
+    let scenario = scenario::by_name(name)
+        .expect("a built-in scenario")
+        .expect("a valid scenario");
     let report = run(&scenario, policy, options).await.expect("a run");
-    println!("{report:?}");
+    println!("{name}: {report:?}");
+    assert_eq!(
+        report.missions_completed,
+        scenario.robots.len() as u64,
+        "{name}: every robot crosses: {report:?}"
+    );
     report
 }
 
-fn assert_safe_and_done(report: &RunReport) {
+fn assert_safe(report: &RunReport) {
     assert_eq!(report.collisions, 0, "{report:?}");
     assert_eq!(report.conflict_zone_violations, 0, "{report:?}");
     assert_eq!(report.entered_without_grant, 0, "{report:?}");
     assert_eq!(report.deadlocks, 0, "{report:?}");
-    assert_eq!(report.missions_completed, 4, "{report:?}");
+}
+
+/// The crossroads (four robots straight across) and the deadlock (two facing robots
+/// turning left across each other), under each policy, over `seeds`.
+async fn every_policy_is_safe(netem: Netem, seeds: std::ops::RangeInclusive<u64>) {
+    for name in ["crossroads", "deadlock"] {
+        for policy in COOPERATIVE {
+            for seed in seeds.clone() {
+                let options = SimOptions {
+                    seed,
+                    netem,
+                    ..SimOptions::default()
+                };
+                assert_safe(&simulate(name, policy, &options).await);
+            }
+        }
+    }
 }
 
 #[tokio::test]
-async fn every_cooperative_policy_crosses_four_robots_safely() {
-    for policy in COOPERATIVE {
-        for seed in 1..=3 {
-            let options = SimOptions {
-                seed,
-                ..SimOptions::default()
-            };
-            assert_safe_and_done(&crossroads(policy, &options).await);
-        }
-    }
+async fn every_cooperative_policy_crosses_safely() {
+    every_policy_is_safe(Netem::delay(Duration::from_millis(2)), 1..=3).await;
 }
 
 #[tokio::test]
 async fn with_thirty_percent_loss_they_still_cross_safely() {
-    for policy in COOPERATIVE {
-        for seed in 1..=3 {
-            let netem = Netem {
-                loss: Loss::Random(0.3),
-                ..Netem::delay(Duration::from_millis(2))
-            };
-            let options = SimOptions {
-                seed,
-                netem,
-                ..SimOptions::default()
-            };
-            assert_safe_and_done(&crossroads(policy, &options).await);
-        }
-    }
+    let netem = Netem {
+        loss: Loss::Random(0.3),
+        ..Netem::delay(Duration::from_millis(2))
+    };
+    every_policy_is_safe(netem, 1..=5).await;
 }
 
 #[tokio::test]
 async fn without_cooperation_robots_meet_in_the_conflict_zone() {
-    let report = crossroads(SimPolicy::None, &SimOptions::default()).await;
-    assert!(
-        report.conflict_zone_violations > 0 || report.deadlocks > 0,
-        "the baseline should show what negotiation prevents: {report:?}"
-    );
+    for name in ["crossroads", "deadlock"] {
+        let report = simulate(name, SimPolicy::None, &SimOptions::default()).await;
+        assert!(
+            report.conflict_zone_violations > 0,
+            "{name}: the baseline should show what negotiation prevents: {report:?}"
+        );
+    }
 }
 
 #[tokio::test]

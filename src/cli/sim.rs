@@ -14,7 +14,7 @@ use super::{CliError, codec_of};
 
 #[derive(Debug, Args)]
 pub(super) struct SimArgs {
-    /// The scenario (built in: crossroads).
+    /// The scenario (built in: crossroads, deadlock).
     #[arg(default_value = "crossroads")]
     scenario: String,
     /// The first seed of the network emulator.
@@ -71,14 +71,15 @@ impl PolicyArg {
 
 pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), CliError> {
     codec_of(args.codec)?;
-    let scenario = match args.scenario.as_str() {
-        "crossroads" => scenario::crossroads().map_err(|error| CliError::Sim(error.to_string()))?,
-        other => {
-            return Err(CliError::Sim(format!(
-                "unknown scenario {other:?} (built in: crossroads)"
-            )));
-        }
-    };
+    let scenario = scenario::by_name(&args.scenario)
+        .ok_or_else(|| {
+            CliError::Sim(format!(
+                "unknown scenario {:?} (built in: {})",
+                args.scenario,
+                scenario::BUILT_IN.join(", ")
+            ))
+        })?
+        .map_err(|error| CliError::Sim(error.to_string()))?;
     if !(0.0..=1.0).contains(&args.loss) || args.seeds == 0 || args.duration == 0 {
         return Err(CliError::Sim(
             "--loss must be within 0..=1, --seeds and --duration above 0".to_owned(),
