@@ -109,6 +109,19 @@ fn report_json_holds_one_entry_per_policy_and_seed() {
         let bytes = run["bytes"]["cam"].as_u64().expect("CAM bytes counted");
         assert!(cams > 0 && bytes > cams, "{run}");
     }
+    // One picture per policy (of the first seed): four trajectories; incidents drawn in
+    // the baseline's only.
+    for policy in ["none", "strong", "supervisor", "priority"] {
+        let svg = std::fs::read_to_string(out.join(format!("crossroads-{policy}.svg")))
+            .expect("a picture per policy");
+        assert_eq!(svg.matches("<polyline ").count(), 4, "{policy}");
+        let incidents = svg.matches("<path ").count();
+        assert_eq!(
+            incidents > 0,
+            policy == "none",
+            "{policy}: {incidents} incidents"
+        );
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -31,3 +31,4 @@ mod fixtures {
         Path::new(&map, NodeId(0), &route)
     }
 }
+pub mod svg;

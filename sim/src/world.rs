@@ -13,6 +13,8 @@ use crate::sensors::{Body, free_distance};
 pub const RADAR_RANGE: f64 = 8.0;
 /// The gap a robot keeps to what is ahead of it, m.
 pub const FOLLOWING_GAP: f64 = 0.5;
+/// How close to the end of its path a robot has arrived, m.
+pub const ARRIVAL_TOLERANCE: f64 = 0.01;
 
 /// One robot driving one path.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,9 +45,10 @@ impl Robot {
         }
     }
 
-    /// Whether it has reached the end of its path.
+    /// Whether it has reached the end of its path (within 1 cm: the last creep to a stop
+    /// point covers less than that below 5 cm/s).
     pub fn arrived(&self) -> bool {
-        self.motion.along >= self.path.length() - 1e-9
+        self.motion.along >= self.path.length() - ARRIVAL_TOLERANCE
     }
 }
 
@@ -104,16 +107,26 @@ impl World {
             .collect()
     }
 
-    fn count_collisions(&mut self) {
+    /// The pairs of bodies that touch now.
+    pub fn contacts(&self) -> Vec<(Body, Body)> {
         let bodies = self.bodies();
-        let mut touching = Vec::new();
+        let mut contacts = Vec::new();
         for (i, a) in bodies.iter().enumerate() {
             for b in &bodies[i + 1..] {
                 if (a.position - b.position).norm() < a.radius + b.radius {
-                    touching.push((a.track_id.min(b.track_id), a.track_id.max(b.track_id)));
+                    contacts.push((*a, *b));
                 }
             }
         }
+        contacts
+    }
+
+    fn count_collisions(&mut self) {
+        let touching: Vec<(TrackId, TrackId)> = self
+            .contacts()
+            .iter()
+            .map(|(a, b)| (a.track_id.min(b.track_id), a.track_id.max(b.track_id)))
+            .collect();
         let new = touching
             .iter()
             .filter(|pair| !self.touching.contains(pair))

@@ -94,6 +94,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         ..Netem::delay(Duration::from_millis(args.latency))
     };
     let mut runs = Vec::new();
+    let mut pictures = Vec::new();
     let runtime = tokio::runtime::Builder::new_current_thread()
         .build()
         .map_err(CliError::Io)?;
@@ -126,6 +127,12 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
                 .map_err(|error| CliError::Sim(error.to_string()))?;
             write_line(&mut out, &report)?;
             runs.push(run_json(&report));
+            if seed == args.seed {
+                pictures.push((
+                    format!("{}-{}.svg", scenario.name, policy_name(&report)),
+                    coop_sim::svg::render(&scenario.map, &report.picture),
+                ));
+            }
         }
     }
     let report = serde_json::json!({ "scenario": scenario.name, "runs": runs });
@@ -133,7 +140,15 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
     let path = args.out.join("report.json");
     let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Sim(e.to_string()))?;
     std::fs::write(&path, text + "\n")?;
-    writeln!(out, "report: {}", path.display())?;
+    for (name, svg) in &pictures {
+        std::fs::write(args.out.join(name), svg)?;
+    }
+    writeln!(
+        out,
+        "report: {} and {} picture(s) there",
+        path.display(),
+        pictures.len()
+    )?;
     Ok(())
 }
 

@@ -21,6 +21,7 @@ use coop_sim::map::NodeId;
 use coop_sim::mission::Progress;
 use coop_sim::path::{Crossing, Path};
 use coop_sim::sensors::lidar;
+use coop_sim::svg::Picture;
 use coop_sim::world::{Command, Robot, World};
 use coop_transport::memory::{MemoryBus, Netem};
 use nalgebra::Point2;
@@ -97,6 +98,8 @@ pub struct RunReport {
     pub traffic: BTreeMap<MessageKind, Traffic>,
     /// The simulated time the run took, s.
     pub elapsed_s: f64,
+    /// Trajectories, stops and incidents, to draw (`coop_sim::svg`).
+    pub picture: Picture,
 }
 
 /// Why a run could not be made.
@@ -180,7 +183,8 @@ pub async fn run(
             requested: false,
             inside: None,
             done: path.is_none(),
-            still_since: None,
+            // Robots start at rest: that is not a halt.
+            still_since: Some(0.0),
             waits: Vec::new(),
             wait: 0.0,
         });
@@ -208,6 +212,15 @@ pub async fn run(
         messages: 0,
         traffic: BTreeMap::new(),
         elapsed_s: 0.0,
+        picture: Picture {
+            title: format!("{}: {policy:?}, seed {}", scenario.name, options.seed),
+            trajectories: scenario
+                .robots
+                .iter()
+                .map(|spec| (spec.group, Vec::new()))
+                .collect(),
+            ..Picture::default()
+        },
     };
     let dt = options.step.as_secs_f64();
     let observation = config.cp.observation_distance;
@@ -247,15 +260,27 @@ pub async fn run(
             };
             commands.push(command);
         }
+        let collisions = world.collisions;
         world.step(dt, &commands);
+        if world.collisions > collisions {
+            report.picture.incidents.extend(touching(&world));
+        }
         for (index, driver) in drivers.iter_mut().enumerate() {
             let robot = &mut world.robots[index];
+            let here = robot.path.pose(robot.motion.along).0;
+            // A point every 0.5 s draws a smooth enough line.
+            if now.millis().is_multiple_of(500) && !driver.done {
+                report.picture.trajectories[index].1.push(here);
+            }
             let moved = robot.motion.speed >= STILL;
             match (moved, driver.still_since) {
-                (false, None) => {
+                // Coming to rest at the goal is the end of the task, not a halt.
+                (false, None) if !robot.arrived() => {
                     driver.still_since = Some(t);
                     report.stops += 1;
+                    report.picture.stops.push(here);
                 }
+                (false, None) => driver.still_since = Some(t),
                 (true, Some(_)) => driver.still_since = None,
                 _ => {}
             }
@@ -462,10 +487,25 @@ fn count_conflicts(
             }
         }
     }
-    let new = now_in_conflict
+    for &(a, _) in now_in_conflict
         .iter()
         .filter(|pair| !in_conflict.contains(pair))
-        .count();
-    report.conflict_zone_violations += new as u64;
+    {
+        report.conflict_zone_violations += 1;
+        let robot = &world.robots[a];
+        report
+            .picture
+            .incidents
+            .push(robot.path.pose(robot.motion.along).0);
+    }
     *in_conflict = now_in_conflict;
+}
+
+/// Where bodies touch now: the midpoints of touching pairs.
+fn touching(world: &World) -> Vec<Point2<f64>> {
+    world
+        .contacts()
+        .iter()
+        .map(|(a, b)| nalgebra::center(&a.position, &b.position))
+        .collect()
 }

@@ -29,6 +29,8 @@ pub struct RobotSpec {
     pub radius: f64,
     /// The priority of its tasks.
     pub priority: u8,
+    /// Its group in the traffic plan (the colour of its trajectory).
+    pub group: usize,
 }
 
 /// The scenarios known by name.
@@ -72,7 +74,8 @@ fn on_crossroads(name: &str, trips: &[(usize, usize)]) -> Result<Scenario, MapEr
     let map = Map::crossroads(IntersectionId(1), 12.0, 1.5, 2.0)?;
     let robots = trips
         .iter()
-        .map(|&(start, goal)| RobotSpec {
+        .enumerate()
+        .map(|(group, &(start, goal))| RobotSpec {
             start: NodeId(start),
             mission: Mission {
                 goals: vec![NodeId(goal)],
@@ -81,6 +84,7 @@ fn on_crossroads(name: &str, trips: &[(usize, usize)]) -> Result<Scenario, MapEr
             limits: Limits::AMR,
             radius: 0.3,
             priority: 0,
+            group,
         })
         .collect();
     Ok(Scenario {
