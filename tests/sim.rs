@@ -129,3 +129,27 @@ async fn traffic_is_counted_per_kind_in_true_encoded_bytes() {
         "{baseline:?}"
     );
 }
+
+#[tokio::test]
+async fn a_robot_that_cannot_drive_is_refused_before_the_run() {
+    let mut bad_limits = scenario::crossroads().expect("a valid scenario");
+    bad_limits.robots[2].limits.max_decel = 0.0;
+    let mut no_body = scenario::crossroads().expect("a valid scenario");
+    no_body.robots[0].radius = f64::NAN;
+    let mut off_map = scenario::crossroads().expect("a valid scenario");
+    off_map.robots[1].start = coop::sim::map::NodeId(99);
+    for (scenario, robot, words) in [
+        (bad_limits, 2, "positive and finite"),
+        (no_body, 0, "radius must be positive"),
+        (off_map, 1, "waypoint 99, which is not on the map"),
+    ] {
+        let error = run(&scenario, SimPolicy::Priority, &SimOptions::default())
+            .await
+            .expect_err("refused");
+        let text = error.to_string();
+        assert!(
+            text.starts_with(&format!("robot {robot}: ")) && text.contains(words),
+            "{text}"
+        );
+    }
+}

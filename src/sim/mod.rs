@@ -27,7 +27,8 @@ use coop_transport::memory::{MemoryBus, Netem};
 use nalgebra::Point2;
 
 use crate::runtime::{Lockstep, RuntimeError, Traffic};
-pub use scenario::Scenario;
+pub use coop_sim::{map, mission, motion, path, sensors, svg, world};
+pub use scenario::{RobotSpec, Scenario};
 
 /// Who decides at intersections in a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -114,6 +115,15 @@ pub enum SimError {
     /// A station's configuration.
     #[error("station configuration: {0}")]
     Station(#[from] coop_core::station::StationConfigError),
+    /// A robot that cannot drive: limits that are not positive, no body, or a start
+    /// that is not on the map.
+    #[error("robot {robot}: {reason}")]
+    Robot {
+        /// The robot.
+        robot: usize,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A robot's goal cannot be reached.
     #[error("robot {robot}: {source}")]
     Unreachable {
@@ -164,6 +174,7 @@ pub async fn run(
     let mut world = World::default();
     let mut drivers = Vec::new();
     for (index, spec) in scenario.robots.iter().enumerate() {
+        check_robot(map, index, spec)?;
         let id = StationId(u32::try_from(index + 1).unwrap_or(u32::MAX));
         let core = Core::new(config.clone(), id, StationType::Iav)?;
         let station = lockstep.add(core, StationType::Iav).await?;
@@ -391,6 +402,24 @@ fn drive(
         hold_at: Some(crossing.stop_line),
         speed_cap: None,
     }
+}
+
+/// Refuses a robot the world cannot move.
+fn check_robot(map: &coop_sim::map::Map, robot: usize, spec: &RobotSpec) -> Result<(), SimError> {
+    let refuse = |reason: String| Err(SimError::Robot { robot, reason });
+    if let Err(error) = spec.limits.validate() {
+        return refuse(error.to_string());
+    }
+    if !(spec.radius.is_finite() && spec.radius > 0.0) {
+        return refuse(format!("its radius must be positive, not {}", spec.radius));
+    }
+    if spec.start.0 >= map.waypoints().len() {
+        return refuse(format!(
+            "it starts at waypoint {}, which is not on the map",
+            spec.start.0
+        ));
+    }
+    Ok(())
 }
 
 /// Every station's configuration under `policy`.
