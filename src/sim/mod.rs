@@ -149,7 +149,6 @@ struct Driver {
     progress: Progress,
     /// The next crossing of its path.
     crossing: usize,
-    requested: bool,
     /// The crossing whose conflict zone it is in, if any.
     inside: Option<Crossing>,
     done: bool,
@@ -191,7 +190,6 @@ pub async fn run(
             station,
             progress,
             crossing: 0,
-            requested: false,
             inside: None,
             done: path.is_none(),
             // Robots start at rest: that is not a halt.
@@ -305,7 +303,6 @@ pub async fn run(
                         robot.path = path;
                         robot.motion.along = 0.0;
                         driver.crossing = 0;
-                        driver.requested = false;
                     }
                     None => driver.done = true,
                 }
@@ -362,7 +359,6 @@ fn drive(
             let _ = lockstep.input(driver.station, |core, now| core.exited_intersection(now));
         }
         driver.crossing += 1;
-        driver.requested = false;
         driver.inside = None;
         return Command::default();
     }
@@ -379,7 +375,9 @@ fn drive(
     if policy == SimPolicy::None || driver.inside.is_some() {
         return Command::default();
     }
-    if !driver.requested && along >= crossing.stop_line - REQUEST_DISTANCE {
+    // Its station is idle between one crossing's CLEARED and the next request.
+    let idle = lockstep.station(driver.station).crossing_status() == Status::Idle;
+    if idle && along >= crossing.stop_line - REQUEST_DISTANCE {
         let seconds = (crossing.stop_line - along).max(0.0) / robot.limits.max_speed;
         if let Ok(eta) = Eta::from_seconds(seconds).or_else(|_| Eta::new(0)) {
             let request = CrossingRequest {
@@ -388,10 +386,10 @@ fn drive(
                 urgency: Urgency(0),
                 eta,
             };
-            let asked = lockstep.input(driver.station, |core, now| {
+            // Idle, so never `Busy`.
+            let _ = lockstep.input(driver.station, |core, now| {
                 core.request_crossing(now, request)
             });
-            driver.requested = asked.is_ok();
         }
     }
     let status = lockstep.station(driver.station).crossing_status();
@@ -491,7 +489,6 @@ fn count_conflicts(
     in_conflict: &mut Vec<(usize, usize)>,
     report: &mut RunReport,
 ) {
-    let table = &config.negotiation.default_conflicts;
     let mut now_in_conflict = Vec::new();
     for (a, first) in drivers.iter().enumerate() {
         for (b, second) in drivers.iter().enumerate().skip(a + 1) {
@@ -507,9 +504,7 @@ fn count_conflicts(
                 && within(pb, &y)
                 && config
                     .negotiation
-                    .conflicts
-                    .get(&x.maneuver.id_intersection)
-                    .unwrap_or(table)
+                    .table(x.maneuver.id_intersection)
                     .conflicts(&x.maneuver, &y.maneuver)
             {
                 now_in_conflict.push((a, b));

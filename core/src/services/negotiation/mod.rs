@@ -85,7 +85,8 @@ impl NegotiationConfig {
         }
     }
 
-    fn table(&self, intersection: IntersectionId) -> &ConflictTable {
+    /// The conflicts of `intersection`: its own table, or `default_conflicts`.
+    pub fn table(&self, intersection: IntersectionId) -> &ConflictTable {
         self.conflicts
             .get(&intersection)
             .unwrap_or(&self.default_conflicts)
