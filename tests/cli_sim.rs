@@ -77,7 +77,7 @@ fn the_comparison_shows_what_cooperation_prevents() {
 #[test]
 fn report_json_holds_one_entry_per_policy_and_seed() {
     let out = out_dir("report");
-    let output = coop_sim_into(&out, &["--policy", "all", "--seeds", "2"]);
+    let output = coop_sim_into(&out, &["crossroads", "--policy", "all", "--seeds", "2"]);
     assert!(output.status.success(), "{output:?}");
     let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
     let report: serde_json::Value = serde_json::from_str(&text).expect("JSON");
@@ -149,6 +149,10 @@ fn bad_arguments_are_refused_clearly() {
         (&["warehouse"][..], "unknown scenario \"warehouse\""),
         (&["--loss", "1.5"][..], "--loss must be within 0..=1"),
         (&["--seeds", "0"][..], "--seeds and --duration above 0"),
+        (
+            &["crossroads", "--robots", "5"][..],
+            "crossroads takes 1 to 4 robots, not 5",
+        ),
     ] {
         let output = coop_sim(args);
         assert!(!output.status.success(), "{args:?}");

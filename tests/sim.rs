@@ -18,9 +18,7 @@ async fn crossroads(policy: SimPolicy, options: &SimOptions) -> RunReport {
 }
 
 async fn simulate(name: &str, policy: SimPolicy, options: &SimOptions) -> RunReport {
-    let scenario = scenario::by_name(name)
-        .expect("a built-in scenario")
-        .expect("a valid scenario");
+    let scenario = scenario::by_name(name, None).expect("a valid built-in scenario");
     let report = run(&scenario, policy, options).await.expect("a run");
     println!("{name}: {report:?}");
     assert_eq!(
@@ -152,4 +150,93 @@ async fn a_robot_that_cannot_drive_is_refused_before_the_run() {
             "{text}"
         );
     }
+}
+
+/// The paper's traffic plan and the obstacles site, each robot on a looping mission:
+/// safety over seeds, with and without loss, under every cooperative policy.
+async fn looping(name: &str, policy: SimPolicy, seed: u64, loss: f64, secs: u64) -> RunReport {
+    let scenario = scenario::by_name(name, None).expect("a valid built-in scenario");
+    let options = SimOptions {
+        seed,
+        netem: Netem {
+            loss: if loss > 0.0 {
+                Loss::Random(loss)
+            } else {
+                Loss::None
+            },
+            ..Netem::delay(Duration::from_millis(2))
+        },
+        duration: Duration::from_secs(secs),
+        ..SimOptions::default()
+    };
+    let report = run(&scenario, policy, &options).await.expect("a run");
+    assert_eq!(
+        report.collisions,
+        0,
+        "{name} {policy:?} seed {seed}: {}",
+        brief(&report)
+    );
+    assert_eq!(
+        report.conflict_zone_violations, 0,
+        "{name} {policy:?} seed {seed}"
+    );
+    assert_eq!(
+        report.entered_without_grant, 0,
+        "{name} {policy:?} seed {seed}"
+    );
+    report
+}
+
+#[tokio::test]
+async fn the_paper_plan_runs_without_collision_or_violation_over_seeds_and_loss() {
+    for policy in COOPERATIVE {
+        for (seed, loss) in [(1, 0.0), (2, 0.0), (3, 0.3)] {
+            let report = looping("bahnes", policy, seed, loss, 90).await;
+            // Ten robots on loops of 40 to 120 m for 90 s: dozens of tasks.
+            assert!(
+                report.missions_completed >= 30,
+                "{policy:?} {seed}: {}",
+                brief(&report)
+            );
+            assert!(
+                report.goods_passed + report.obstacle_alerts > 0,
+                "goods met: {}",
+                brief(&report)
+            );
+        }
+    }
+}
+
+#[tokio::test]
+async fn goods_are_passed_or_turned_back_from_and_pedestrians_let_by() {
+    for policy in COOPERATIVE {
+        for seed in [1, 2] {
+            let report = looping("obstacles", policy, seed, 0.0, 150).await;
+            assert_eq!(report.deadlocks, 0, "{policy:?} {seed}: {}", brief(&report));
+            assert!(report.goods_passed >= 2, "{}", brief(&report));
+            // The first robot down the aisle at x = 10 finds the pallet, raises the alert
+            // and turns back; the other, told, never goes there.
+            assert_eq!(report.obstacle_alerts, 1, "{}", brief(&report));
+            assert_eq!(report.turned_back, 1, "{}", brief(&report));
+            assert!(report.missions_completed >= 10, "{}", brief(&report));
+        }
+    }
+}
+
+/// A report's counts, without the picture.
+fn brief(report: &RunReport) -> String {
+    format!(
+        "collisions {} violations {} without grant {} deadlocks {} missions {} passed {} \
+         alerts {} turned back {} skipped {} stops {}",
+        report.collisions,
+        report.conflict_zone_violations,
+        report.entered_without_grant,
+        report.deadlocks,
+        report.missions_completed,
+        report.goods_passed,
+        report.obstacle_alerts,
+        report.turned_back,
+        report.tasks_skipped,
+        report.stops
+    )
 }

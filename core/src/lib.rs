@@ -15,6 +15,7 @@
 //!   CA (CAM generation), DEN (DENM events), CP (perception and collision risk), and the
 //!   local dynamic map.
 //! - [`station`]: a [`Station`](station::Station) that composes the services.
+//! - [`random`]: a seeded generator, for the network emulator and the simulator.
 //! - [`Bounded`]: the wire range of every integer field, which the codecs encode generically.
 //!
 //! # Why the model stores wire integers
@@ -78,6 +79,7 @@ pub mod keys;
 mod macros;
 pub mod message;
 pub mod position;
+pub mod random;
 #[cfg(feature = "serde")]
 mod serde_support;
 pub mod services;

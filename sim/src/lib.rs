@@ -7,8 +7,10 @@
 pub mod map;
 pub mod mission;
 pub mod motion;
+pub mod obstacles;
 pub mod path;
 pub mod sensors;
+pub mod site;
 pub mod world;
 
 #[cfg(test)]

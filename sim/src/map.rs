@@ -1,6 +1,6 @@
 //! The site as a lane graph: waypoints joined by directed lanes of given widths, and
-//! intersections, each a conflict zone (a disc around a waypoint) with a stop line on every
-//! lane that enters it.
+//! intersections, each a conflict zone around a waypoint (the square where the aisles
+//! cross, `radius` either side of it) with a stop line on every lane that enters it.
 
 use core::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 use std::cmp::Ordering;
@@ -31,14 +31,14 @@ pub struct Lane {
     pub width: f64,
 }
 
-/// An intersection: the waypoint it is built around and the radius of its conflict zone.
+/// An intersection: the waypoint it is built around and the half-size of its conflict zone.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Intersection {
     /// Its id in MCMs.
     pub id: IntersectionId,
     /// Its centre.
     pub node: NodeId,
-    /// The conflict zone is the disc of this radius around the centre, m.
+    /// The conflict zone reaches this far from the centre along each lane, m.
     pub radius: f64,
 }
 
@@ -65,8 +65,10 @@ pub enum MapError {
     /// Two intersections with one id, or around one waypoint.
     #[error("intersection {0} is defined twice")]
     DuplicateIntersection(u16),
-    /// A conflict zone that leaves no room for the stop line on a lane entering it.
-    #[error("intersection {intersection}: lane {lane} is shorter than the conflict zone")]
+    /// Conflict zones that leave nothing of a lane between them.
+    #[error(
+        "intersection {intersection}: lane {lane} is no longer than the conflict zones at its ends"
+    )]
     ZoneTooLarge {
         /// The intersection.
         intersection: u16,
@@ -147,17 +149,18 @@ impl Map {
             {
                 return Err(MapError::DuplicateIntersection(id));
             }
-            let touching =
-                self.lanes.iter().enumerate().filter(|(_, lane)| {
-                    lane.to == intersection.node || lane.from == intersection.node
+        }
+        // A lane must reach out of the zones at both its ends.
+        for (index, lane) in self.lanes.iter().enumerate() {
+            let zone = |node| self.intersection_at(node).map_or(0.0, |i| i.radius);
+            if self.length(LaneId(index)) <= zone(lane.from) + zone(lane.to) {
+                let at = self
+                    .intersection_at(lane.to)
+                    .or(self.intersection_at(lane.from));
+                return Err(MapError::ZoneTooLarge {
+                    intersection: at.map_or(0, |i| i.id.0),
+                    lane: index,
                 });
-            for (lane, _) in touching {
-                if self.length(LaneId(lane)) <= intersection.radius {
-                    return Err(MapError::ZoneTooLarge {
-                        intersection: id,
-                        lane,
-                    });
-                }
             }
         }
         Ok(())
@@ -251,11 +254,56 @@ impl Map {
     /// The shortest route from `from` to `to` along the lanes' directions, if there is one
     /// (ties broken by waypoint index, so every run plans the same route).
     pub fn route(&self, from: NodeId, to: NodeId) -> Option<Route> {
+        self.route_avoiding(from, to, &[], None)
+    }
+
+    /// The lane that runs the other way between the same two waypoints: the other half of
+    /// a two-way aisle.
+    pub fn reverse(&self, lane: LaneId) -> Option<LaneId> {
+        let Lane { from, to, .. } = self.lanes[lane.0];
+        self.leaving[to.0]
+            .iter()
+            .copied()
+            .find(|&other| self.lanes[other.0].to == from)
+    }
+
+    /// The lane whose driven half holds `point` (within half its width of the line a robot
+    /// drives, [`Map::lane_ends`]), and how far along that lane the point is; the nearest
+    /// line if several hold it.
+    pub fn lane_holding(&self, point: Point2<f64>) -> Option<(LaneId, f64)> {
+        let mut best: Option<(LaneId, f64, f64)> = None;
+        for (index, lane) in self.lanes.iter().enumerate() {
+            let (a, b) = self.lane_ends(LaneId(index));
+            let length = (b - a).norm();
+            let along = (point - a).dot(&((b - a) / length));
+            if !(0.0..=length).contains(&along) {
+                continue;
+            }
+            let off = (point - (a + (b - a) * (along / length))).norm();
+            if off <= lane.width / 2.0 && best.is_none_or(|(_, _, nearest)| off < nearest) {
+                best = Some((LaneId(index), along, off));
+            }
+        }
+        best.map(|(lane, along, _)| (lane, along))
+    }
+
+    /// [`Map::route`] without the lanes in `blocked` (goods that cannot be passed), for a
+    /// robot that comes into `from` by lane `arriving` if it is on its way already. A route
+    /// turns back (a lane, then its reverse) only at an intersection, where the turn is
+    /// negotiated like any other; elsewhere a robot would swing across the other lane
+    /// unannounced.
+    pub fn route_avoiding(
+        &self,
+        from: NodeId,
+        to: NodeId,
+        blocked: &[LaneId],
+        arriving: Option<LaneId>,
+    ) -> Option<Route> {
         #[derive(PartialEq)]
-        struct Entry(f64, NodeId);
+        struct Entry(f64, LaneId);
         impl Eq for Entry {}
         impl Ord for Entry {
-            // A min-heap on distance, then on the waypoint.
+            // A min-heap on distance, then on the lane.
             fn cmp(&self, other: &Self) -> Ordering {
                 other
                     .0
@@ -271,20 +319,46 @@ impl Map {
         if from.0 >= self.waypoints.len() || to.0 >= self.waypoints.len() {
             return None;
         }
-        let mut distance = vec![f64::INFINITY; self.waypoints.len()];
-        let mut via: Vec<Option<LaneId>> = vec![None; self.waypoints.len()];
-        let mut queue = BinaryHeap::from([Entry(0.0, from)]);
-        distance[from.0] = 0.0;
-        while let Some(Entry(so_far, node)) = queue.pop() {
-            if node == to {
-                break;
-            }
-            if so_far > distance[node.0] {
+        if from == to {
+            return Some(Route {
+                lanes: Vec::new(),
+                length: 0.0,
+            });
+        }
+        // Edge-based: the state is the lane a robot arrived by, so that turning back can
+        // depend on where it happens.
+        let may_follow = |before: Option<LaneId>, next: LaneId| {
+            !blocked.contains(&next)
+                && before.is_none_or(|before| {
+                    self.intersection_at(self.lanes[before.0].to).is_some()
+                        || self.lanes[next.0].to != self.lanes[before.0].from
+                })
+        };
+        let mut distance = vec![f64::INFINITY; self.lanes.len()];
+        let mut via: Vec<Option<LaneId>> = vec![None; self.lanes.len()];
+        let mut queue = BinaryHeap::new();
+        for &lane in self.leaving[from.0]
+            .iter()
+            .filter(|&&l| may_follow(arriving, l))
+        {
+            distance[lane.0] = self.length(lane);
+            queue.push(Entry(distance[lane.0], lane));
+        }
+        let mut last = None;
+        while let Some(Entry(so_far, lane)) = queue.pop() {
+            if so_far > distance[lane.0] {
                 continue;
             }
-            for &lane in &self.leaving[node.0] {
-                let next = self.lanes[lane.0].to;
-                let through = so_far + self.length(lane);
+            let end = self.lanes[lane.0].to;
+            if end == to {
+                last = Some(lane);
+                break;
+            }
+            for &next in self.leaving[end.0]
+                .iter()
+                .filter(|&&n| may_follow(Some(lane), n))
+            {
+                let through = so_far + self.length(next);
                 if through < distance[next.0] {
                     distance[next.0] = through;
                     via[next.0] = Some(lane);
@@ -292,19 +366,15 @@ impl Map {
                 }
             }
         }
-        if !distance[to.0].is_finite() {
-            return None;
-        }
-        let mut lanes = Vec::new();
-        let mut node = to;
-        while let Some(lane) = via[node.0] {
-            lanes.push(lane);
-            node = self.lanes[lane.0].from;
+        let last = last?;
+        let mut lanes = vec![last];
+        while let Some(before) = via[lanes[lanes.len() - 1].0] {
+            lanes.push(before);
         }
         lanes.reverse();
         Some(Route {
+            length: distance[last.0],
             lanes,
-            length: distance[to.0],
         })
     }
 
@@ -378,6 +448,38 @@ mod tests {
         .unwrap();
         assert_eq!(one_way.route(NodeId(0), NodeId(1)), None);
         assert_eq!(one_way.route(NodeId(1), NodeId(9)), None);
+    }
+
+    #[test]
+    fn blocked_lanes_are_routed_around_and_points_find_their_lane() {
+        let map = crossroads();
+        assert_eq!(map.reverse(into(2)), Some(out(2)));
+        assert_eq!(
+            map.route_avoiding(NodeId(1), NodeId(3), &[into(1)], None),
+            None
+        );
+        // A U-turn is for intersections: at the end of arm 1 there is none...
+        assert_eq!(
+            map.route_avoiding(NodeId(1), NodeId(3), &[], Some(out(1))),
+            None
+        );
+        // ...in the centre, one may turn back to where it came from.
+        let back = map
+            .route_avoiding(NodeId(0), NodeId(1), &[], Some(into(1)))
+            .unwrap();
+        assert_eq!(back.lanes, vec![out(1)]);
+        let one_way = Map::new(map.waypoints().to_vec(), vec![*map.lane(into(2))], vec![]).unwrap();
+        assert_eq!(one_way.reverse(LaneId(0)), None);
+        // Into the centre from the north, 4 m down: its driven line is x = -1 (west).
+        let (lane, along) = map.lane_holding(Point2::new(-1.5, 6.0)).unwrap();
+        assert_eq!(lane, into(2));
+        assert!((along - 4.0).abs() < 1e-12);
+        assert_eq!(map.lane_holding(Point2::new(1.2, 6.0)).unwrap().0, out(2));
+        assert_eq!(
+            map.lane_holding(Point2::new(5.0, 5.0)),
+            None,
+            "off every aisle"
+        );
     }
 
     #[test]

@@ -63,15 +63,27 @@ impl Progress {
         Ok(Some(Path::new(map, at, &route)))
     }
 
-    /// The current goal is reached: count it and move to the next one.
-    pub fn reached(&mut self) {
+    /// How many goals the mission has.
+    pub fn goals(&self) -> usize {
+        self.mission.goals.len()
+    }
+
+    /// The current goal cannot be reached: move to the next one without counting it.
+    pub fn skip(&mut self) {
         if self.goal().is_none() {
             return;
         }
-        self.completed += 1;
         self.next += 1;
         if self.mission.repeat && self.next == self.mission.goals.len() {
             self.next = 0;
+        }
+    }
+
+    /// The current goal is reached: count it and move to the next one.
+    pub fn reached(&mut self) {
+        if self.goal().is_some() {
+            self.completed += 1;
+            self.skip();
         }
     }
 }
@@ -112,6 +124,8 @@ mod tests {
         }
         assert_eq!(progress.completed, 5);
         assert_eq!(progress.goal(), Some(NodeId(0)));
+        progress.skip();
+        assert_eq!((progress.completed, progress.goal()), (5, Some(NodeId(2))));
     }
 
     #[test]

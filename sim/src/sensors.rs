@@ -62,6 +62,18 @@ pub fn free_distance(
     others: &[Body],
     range: f64,
 ) -> Option<f64> {
+    nearest_ahead(path, along, own_radius, others, range).map(|(distance, _)| distance)
+}
+
+/// The radar's nearest echo: how far the robot can go, as [`free_distance`], and what is
+/// there.
+pub fn nearest_ahead(
+    path: &Path,
+    along: f64,
+    own_radius: f64,
+    others: &[Body],
+    range: f64,
+) -> Option<(f64, Body)> {
     others
         .iter()
         .filter_map(|other| {
@@ -73,10 +85,10 @@ pub fn free_distance(
             }
             // Where the two discs touch, along the path.
             let back = (clearance * clearance - lateral * lateral).sqrt();
-            Some((at - back - along).max(0.0))
+            Some(((at - back - along).max(0.0), *other))
         })
-        .filter(|&distance| distance <= range)
-        .min_by(f64::total_cmp)
+        .filter(|&(distance, _)| distance <= range)
+        .min_by(|a, b| a.0.total_cmp(&b.0))
 }
 
 #[cfg(test)]

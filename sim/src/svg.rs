@@ -20,6 +20,12 @@ pub struct Picture {
     /// Where two robots were inside one conflict zone with conflicting maneuvers, or
     /// bodies touched.
     pub incidents: Vec<Point2<f64>>,
+    /// Goods in the aisles: centre and radius.
+    pub goods: Vec<(Point2<f64>, f64)>,
+    /// Where pedestrians walk to and fro.
+    pub walks: Vec<(Point2<f64>, Point2<f64>)>,
+    /// Where robots raised alerts for goods they could not pass.
+    pub alerts: Vec<Point2<f64>>,
 }
 
 /// Colours of robot groups, in order (the paper's red, blue and yellow first).
@@ -64,10 +70,12 @@ pub fn render(map: &Map, picture: &Picture) -> String {
     }
     for intersection in map.intersections() {
         let (x, y) = at(map.waypoint(intersection.node));
+        let side = 2.0 * intersection.radius * SCALE;
         let _ = writeln!(
             svg,
-            r##"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="#fff2cc" stroke="#b39b00" stroke-dasharray="4 3"/>"##,
-            intersection.radius * SCALE
+            r##"<rect x="{:.1}" y="{:.1}" width="{side:.1}" height="{side:.1}" fill="#fff2cc" stroke="#b39b00" stroke-dasharray="4 3"/>"##,
+            x - side / 2.0,
+            y - side / 2.0,
         );
     }
     for (group, points) in &picture.trajectories {
@@ -81,6 +89,29 @@ pub fn render(map: &Map, picture: &Picture) -> String {
             svg,
             r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2" stroke-opacity="0.8"/>"#,
             line.trim_end()
+        );
+    }
+    for &(from, to) in &picture.walks {
+        let ((x1, y1), (x2, y2)) = (at(from), at(to));
+        let _ = writeln!(
+            svg,
+            r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#2ca02c" stroke-width="6" stroke-dasharray="2 6" stroke-opacity="0.7"/>"##
+        );
+    }
+    for &(centre, radius) in &picture.goods {
+        let (x, y) = at(centre);
+        let _ = writeln!(
+            svg,
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="#7f4f24"/>"##,
+            radius * SCALE
+        );
+    }
+    for &alert in &picture.alerts {
+        let (x, y) = at(alert);
+        let _ = writeln!(
+            svg,
+            r##"<path d="M{x:.1},{:.1} l8,14 h-16 z" fill="#ff7f0e" stroke="#000000" stroke-width="1"/>"##,
+            y - 22.0
         );
     }
     for &stop in &picture.stops {
@@ -102,7 +133,7 @@ pub fn render(map: &Map, picture: &Picture) -> String {
     let legend_y = height - 8.0;
     let _ = writeln!(
         svg,
-        r##"<text x="10" y="{legend_y:.0}" font-size="11" fill="#404040">lines: trajectories by group · circles: stops · red crosses: incidents · dashed: conflict zones</text>"##
+        r##"<text x="10" y="{legend_y:.0}" font-size="11" fill="#404040">lines: trajectories by group · circles: stops · red crosses: incidents · dashed squares: conflict zones · brown: goods · orange triangles: obstacle alerts · green dots: pedestrian walks</text>"##
     );
     svg.push_str("</svg>\n");
     svg
@@ -147,14 +178,18 @@ mod tests {
             ],
             stops: vec![Point2::new(2.0, 1.0)],
             incidents: vec![Point2::new(0.0, 0.0)],
+            goods: vec![(Point2::new(5.0, -1.0), 0.4)],
+            walks: vec![(Point2::new(6.0, -3.0), Point2::new(6.0, 3.0))],
+            alerts: vec![Point2::new(5.0, -1.0)],
         };
         let svg = render(&map, &picture);
         assert!(svg.starts_with("<svg ") && svg.ends_with("</svg>\n"));
-        assert_eq!(svg.matches("<line ").count(), 8, "one per lane");
         assert_eq!(svg.matches("<polyline ").count(), 2);
         assert!(svg.contains(GROUP_COLOURS[0]) && svg.contains(GROUP_COLOURS[1]));
         assert_eq!(svg.matches(r#"r="4""#).count(), 1, "one stop");
-        assert_eq!(svg.matches("<path ").count(), 1, "one incident");
+        assert_eq!(svg.matches("<path ").count(), 2, "one incident, one alert");
+        assert_eq!(svg.matches("#7f4f24").count(), 1, "one goods");
+        assert_eq!(svg.matches("<line ").count(), 9, "lanes and a walk");
         assert!(
             svg.contains("crossroads &lt;priority&gt;"),
             "the title is escaped"

@@ -6,6 +6,7 @@ use coop_core::codes::ObjectClass;
 use coop_core::ids::TrackId;
 
 use crate::motion::{Limits, Motion};
+use crate::obstacles::Walker;
 use crate::path::Path;
 use crate::sensors::{Body, free_distance};
 
@@ -66,8 +67,10 @@ pub struct Command {
 pub struct World {
     /// The robots.
     pub robots: Vec<Robot>,
-    /// Everything else with a footprint: goods, pedestrians.
+    /// Everything else that stands still: goods.
     pub obstacles: Vec<Body>,
+    /// Pedestrians.
+    pub walkers: Vec<Walker>,
     /// Pairs of bodies that touched (counted once per pair per contact).
     pub collisions: u64,
     touching: Vec<(TrackId, TrackId)>,
@@ -95,15 +98,19 @@ impl World {
             let wanted = command.speed_cap.unwrap_or(robot.limits.max_speed);
             robot.motion.step(dt, &robot.limits, wanted, stop_at);
         }
+        for walker in &mut self.walkers {
+            walker.step(dt, &bodies);
+        }
         self.count_collisions();
     }
 
-    /// Every body in the world: robots first, then obstacles.
+    /// Every body in the world: robots first, then obstacles, then pedestrians.
     pub fn bodies(&self) -> Vec<Body> {
         self.robots
             .iter()
             .map(Robot::body)
             .chain(self.obstacles.iter().copied())
+            .chain(self.walkers.iter().map(|walker| walker.body))
             .collect()
     }
 
@@ -223,6 +230,40 @@ mod tests {
         assert_eq!(world.collisions, 0);
         let along = world.robots[0].motion.along;
         assert!(along < 12.0 - 0.7 && along > 10.0, "stopped at {along}");
+    }
+
+    #[test]
+    fn a_pedestrian_crosses_to_and_fro_and_lets_a_moving_robot_by() {
+        let path = aisle(30.0);
+        let body = Body {
+            track_id: TrackId(60),
+            class: ObjectClass::Pedestrian,
+            position: Point2::new(10.0, -3.0),
+            yaw: 0.0,
+            speed: 0.0,
+            radius: 0.25,
+        };
+        let mut world = World {
+            robots: vec![robot(1, &path, 0.0, 1.0)],
+            walkers: vec![Walker::new(body, Point2::new(10.0, 3.0), 1.0, 2.0)],
+            ..World::default()
+        };
+        let mut crossed_at = None;
+        let mut least_gap = f64::INFINITY;
+        for step in 0..900 {
+            world.step(0.05, &[]);
+            let (walker, robot) = (&world.walkers[0].body, world.robots[0].body());
+            least_gap = least_gap.min((walker.position - robot.position).norm() - 0.55);
+            if crossed_at.is_none() && walker.position.y >= 3.0 - 1e-6 {
+                crossed_at = Some(step);
+            }
+        }
+        assert_eq!(world.collisions, 0);
+        assert!(least_gap > 0.0, "least gap {least_gap}");
+        // It walks back after its pause at the far end.
+        assert!(crossed_at.is_some_and(|step| step < 300), "{crossed_at:?}");
+        assert!(world.walkers[0].body.position.y < 3.0);
+        assert!(world.robots[0].arrived());
     }
 
     #[test]

@@ -14,9 +14,13 @@ use super::{CliError, codec_of};
 
 #[derive(Debug, Args)]
 pub(super) struct SimArgs {
-    /// The scenario (built in: crossroads, deadlock).
-    #[arg(default_value = "crossroads")]
+    /// The scenario (built in: bahnes, crossroads, deadlock, obstacles, grid).
+    #[arg(default_value = "bahnes")]
     scenario: String,
+    /// How many robots, for the scenarios that let it vary (bahnes, grid; the first N
+    /// of crossroads and deadlock).
+    #[arg(long)]
+    robots: Option<usize>,
     /// The first seed of the network emulator.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -71,14 +75,7 @@ impl PolicyArg {
 
 pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), CliError> {
     codec_of(args.codec)?;
-    let scenario = scenario::by_name(&args.scenario)
-        .ok_or_else(|| {
-            CliError::Sim(format!(
-                "unknown scenario {:?} (built in: {})",
-                args.scenario,
-                scenario::BUILT_IN.join(", ")
-            ))
-        })?
+    let scenario = scenario::by_name(&args.scenario, args.robots)
         .map_err(|error| CliError::Sim(error.to_string()))?;
     if !(0.0..=1.0).contains(&args.loss) || args.seeds == 0 || args.duration == 0 {
         return Err(CliError::Sim(
@@ -100,7 +97,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         .map_err(CliError::Io)?;
     writeln!(
         out,
-        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>10} {:>6} {:>9} {:>9} {:>9}",
+        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>10} {:>6} {:>7} {:>9} {:>9} {:>9}",
         "policy",
         "seed",
         "collisions",
@@ -109,6 +106,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         "missions",
         "mean wait",
         "stops",
+        "passed",
         "messages",
         "bytes",
         "time"
@@ -177,6 +175,10 @@ fn run_json(report: &RunReport) -> serde_json::Value {
         "mean_intersection_wait_s": report.mean_intersection_wait_s,
         "stops": report.stops,
         "distance_m": report.distance_m,
+        "goods_passed": report.goods_passed,
+        "obstacle_alerts": report.obstacle_alerts,
+        "turned_back": report.turned_back,
+        "tasks_skipped": report.tasks_skipped,
         "messages": per_kind(|t| t.messages),
         "bytes": per_kind(|t| t.bytes),
         "simulated_s": report.elapsed_s,
@@ -191,7 +193,7 @@ fn write_line(out: &mut impl Write, report: &RunReport) -> std::io::Result<()> {
     let policy = policy_name(report);
     writeln!(
         out,
-        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>8.2} s {:>6} {:>9} {:>9} {:>7.1} s",
+        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>8.2} s {:>6} {:>7} {:>9} {:>9} {:>7.1} s",
         policy,
         report.seed,
         report.collisions,
@@ -200,6 +202,7 @@ fn write_line(out: &mut impl Write, report: &RunReport) -> std::io::Result<()> {
         report.missions_completed,
         report.mean_intersection_wait_s,
         report.stops,
+        report.goods_passed,
         report.messages,
         report.traffic.values().map(|t| t.bytes).sum::<u64>(),
         report.elapsed_s

@@ -1,9 +1,9 @@
-//! The simulator (issue 6, under way): robots of the coop-sim world, each a real coop-core
-//! station on the virtual-clock memory bus ([`Lockstep`]), every message encoded with the
-//! chosen codec. A robot's driver asks for each intersection on its path, holds at the
-//! stop line until granted, and tells its station when it enters and leaves; its radar
-//! keeps it off whatever is ahead. The world counts what must never happen.
+//! The simulator: robots of the coop-sim world, each a real coop-core station on the
+//! virtual-clock memory bus ([`Lockstep`]), every message encoded with the chosen codec.
+//! Each robot's driver (`driver.rs`) acts on what its sensors see and its station tells
+//! it; the world counts what must never happen.
 
+mod driver;
 pub mod scenario;
 
 use std::collections::BTreeMap;
@@ -11,14 +11,16 @@ use std::time::Duration;
 
 use coop_codecs::CodecId;
 use coop_core::codes::StationType;
-use coop_core::ids::{IntersectionId, StationId, TaskPriority, Urgency};
+use coop_core::ids::{IntersectionId, StationId};
 use coop_core::message::{MessageKind, Motion};
 use coop_core::position::Position;
-use coop_core::services::negotiation::{CrossingRequest, NegotiationConfig, Policy, Status};
+use coop_core::random::SplitMix64;
+use coop_core::services::negotiation::{NegotiationConfig, Policy};
 use coop_core::station::{Station as Core, StationConfig};
-use coop_core::units::{Acceleration, Eta, Heading, Speed, YawRate};
-use coop_sim::map::NodeId;
+use coop_core::units::{Acceleration, Heading, Speed, YawRate};
+use coop_sim::map::{LaneId, NodeId};
 use coop_sim::mission::Progress;
+use coop_sim::obstacles::scatter_goods;
 use coop_sim::path::{Crossing, Path};
 use coop_sim::sensors::lidar;
 use coop_sim::svg::Picture;
@@ -27,8 +29,9 @@ use coop_transport::memory::{MemoryBus, Netem};
 use nalgebra::Point2;
 
 use crate::runtime::{Lockstep, RuntimeError, Traffic};
-pub use coop_sim::{map, mission, motion, path, sensors, svg, world};
-pub use scenario::{RobotSpec, Scenario};
+pub use coop_sim::{map, mission, motion, obstacles, path, sensors, site, svg, world};
+use driver::{Driver, STILL, Start};
+pub use scenario::{RobotSpec, Scenario, ScenarioError};
 
 /// Who decides at intersections in a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -93,6 +96,14 @@ pub struct RunReport {
     pub stops: u64,
     /// Distance driven, over all robots, m.
     pub distance_m: f64,
+    /// Goods passed by swerving within the lane.
+    pub goods_passed: u64,
+    /// Alerts raised for goods that could not be passed.
+    pub obstacle_alerts: u64,
+    /// Times a robot turned back before goods it could not pass.
+    pub turned_back: u64,
+    /// Goals skipped because no way led there.
+    pub tasks_skipped: u64,
     /// Messages published, over all kinds.
     pub messages: u64,
     /// Messages and encoded bytes, per kind.
@@ -134,28 +145,9 @@ pub enum SimError {
     },
 }
 
-/// How far before its stop line a robot asks to cross, m.
-const REQUEST_DISTANCE: f64 = 4.0;
-/// Below this speed a robot stands still, m/s.
-const STILL: f64 = 0.05;
 /// A robot that has not moved for this long at the end of a run is deadlocked.
 const STUCK: f64 = 10.0;
 const SUPERVISOR_ID: StationId = StationId(1000);
-
-/// One robot's driver: its mission and its place in the negotiation of the crossing ahead.
-#[derive(Debug)]
-struct Driver {
-    station: usize,
-    progress: Progress,
-    /// The next crossing of its path.
-    crossing: usize,
-    /// The crossing whose conflict zone it is in, if any.
-    inside: Option<Crossing>,
-    done: bool,
-    still_since: Option<f64>,
-    waits: Vec<f64>,
-    wait: f64,
-}
 
 /// Runs `scenario` under `policy`.
 ///
@@ -166,50 +158,226 @@ pub async fn run(
     policy: SimPolicy,
     options: &SimOptions,
 ) -> Result<RunReport, SimError> {
-    let map = &scenario.map;
-    let bus = MemoryBus::new(options.netem, options.seed)?;
-    let mut lockstep = Lockstep::new(bus, &scenario.name, options.codec);
-    let config = station_config(scenario, policy);
-    let mut world = World::default();
-    let mut drivers = Vec::new();
-    for (index, spec) in scenario.robots.iter().enumerate() {
-        check_robot(map, index, spec)?;
-        let id = StationId(u32::try_from(index + 1).unwrap_or(u32::MAX));
-        let core = Core::new(config.clone(), id, StationType::Iav)?;
-        let station = lockstep.add(core, StationType::Iav).await?;
-        let progress = Progress::new(spec.mission.clone());
-        let path = path_for(map, &progress, spec.start, index)?;
-        world.robots.push(Robot {
-            track_id: coop_core::ids::TrackId(u16::try_from(index + 1).unwrap_or(u16::MAX)),
-            radius: spec.radius,
-            limits: spec.limits,
-            motion: coop_sim::motion::Motion::default(),
-            path: path.clone().unwrap_or_else(|| standing(map, spec.start)),
-        });
-        drivers.push(Driver {
-            station,
-            progress,
-            crossing: 0,
-            inside: None,
-            done: path.is_none(),
-            // Robots start at rest: that is not a halt.
-            still_since: Some(0.0),
-            waits: Vec::new(),
-            wait: 0.0,
-        });
+    let mut run = Run::new(scenario, policy, options).await?;
+    let end = run.lockstep.now().plus(options.duration);
+    while run.lockstep.now() < end && !run.drivers.iter().all(|driver| driver.done) {
+        run.step(options.step);
     }
-    if policy == SimPolicy::Supervisor {
-        for intersection in map.intersections() {
-            let id = supervisor_of(intersection.id);
-            let core = Core::new(config.clone(), id, StationType::Beacon)?;
-            let station = lockstep.add(core, StationType::Beacon).await?;
-            let centre = position(map.waypoint(intersection.node));
-            lockstep.input(station, |core, now| core.handle_pose(now, centre, None));
+    Ok(run.finish())
+}
+
+/// A run under way.
+struct Run<'a> {
+    scenario: &'a Scenario,
+    policy: SimPolicy,
+    config: StationConfig,
+    lockstep: Lockstep,
+    world: World,
+    drivers: Vec<Driver>,
+    /// Pairs of robots now inside one zone with conflicting maneuvers.
+    in_conflict: Vec<(usize, usize)>,
+    report: RunReport,
+}
+
+impl<'a> Run<'a> {
+    async fn new(
+        scenario: &'a Scenario,
+        policy: SimPolicy,
+        options: &SimOptions,
+    ) -> Result<Self, SimError> {
+        let map = &scenario.map;
+        let bus = MemoryBus::new(options.netem, options.seed)?;
+        let mut lockstep = Lockstep::new(bus, &scenario.name, options.codec);
+        let config = station_config(scenario, policy);
+        let mut report = empty_report(scenario, policy, options.seed);
+        let mut world = World::default();
+        world.obstacles.clone_from(&scenario.goods);
+        world.walkers.clone_from(&scenario.walkers);
+        world
+            .obstacles
+            .extend(scattered_goods(scenario, options.seed));
+        let mut drivers = Vec::new();
+        for (index, spec) in scenario.robots.iter().enumerate() {
+            check_robot(map, index, spec)?;
+            let id = StationId(u32::try_from(index + 1).unwrap_or(u32::MAX));
+            let core = Core::new(config.clone(), id, StationType::Iav)?;
+            let station = lockstep.add(core, StationType::Iav).await?;
+            let mut driver = Driver::new(station, Progress::new(spec.mission.clone()), false);
+            let path = driver.plan(map, Start::At(spec.start, None), &mut report);
+            driver.done = path.is_none();
+            world.robots.push(Robot {
+                track_id: coop_core::ids::TrackId(u16::try_from(index + 1).unwrap_or(u16::MAX)),
+                radius: spec.radius,
+                limits: spec.limits,
+                motion: coop_sim::motion::Motion::default(),
+                path: path.unwrap_or_else(|| standing(map, spec.start)),
+            });
+            drivers.push(driver);
+        }
+        if policy == SimPolicy::Supervisor {
+            for intersection in map.intersections() {
+                let id = supervisor_of(intersection.id);
+                let core = Core::new(config.clone(), id, StationType::Beacon)?;
+                let station = lockstep.add(core, StationType::Beacon).await?;
+                let centre = position(map.waypoint(intersection.node));
+                lockstep.input(station, |core, now| core.handle_pose(now, centre, None));
+            }
+        }
+        report.picture.goods = world
+            .obstacles
+            .iter()
+            .map(|b| (b.position, b.radius))
+            .collect();
+        report.picture.walks = world.walkers.iter().map(|w| (w.from, w.to)).collect();
+        Ok(Self {
+            scenario,
+            policy,
+            config,
+            lockstep,
+            world,
+            drivers,
+            in_conflict: Vec::new(),
+            report,
+        })
+    }
+
+    /// One step of the world, then of the network up to its end.
+    fn step(&mut self, step: Duration) {
+        let now = self.lockstep.now();
+        let t = seconds(now);
+        let dt = step.as_secs_f64();
+        let map = &self.scenario.map;
+        let bodies = self.world.bodies();
+        let observation = self.config.cp.observation_distance;
+        let alerts = self.report.obstacle_alerts;
+        let mut commands = Vec::with_capacity(self.drivers.len());
+        for (index, driver) in self.drivers.iter_mut().enumerate() {
+            let robot = &mut self.world.robots[index];
+            let (point, heading) = robot.path.pose(robot.motion.along);
+            let pose = (position(point), motion(heading, robot.motion.speed));
+            let seen = lidar(&robot.body(), &bodies, observation);
+            self.lockstep.input(driver.station, |core, now| {
+                core.handle_pose(now, pose.0, pose.1);
+                // A detection the core refuses is counted there; the rest is used.
+                let _ = core.handle_scan(now, &seen);
+            });
+            let events = self.lockstep.take_events(driver.station);
+            driver.listen(map, events.into_iter().map(|(_, event)| event).collect());
+            if driver.done {
+                commands.push(Command {
+                    hold_at: Some(robot.motion.along),
+                    speed_cap: Some(0.0),
+                });
+                continue;
+            }
+            let before = self.report.obstacle_alerts;
+            driver.mind_goods(map, robot, &bodies, &mut self.lockstep, &mut self.report);
+            if self.report.obstacle_alerts > before {
+                self.report.picture.alerts.push(point);
+            }
+            let status = self.lockstep.station(driver.station).crossing_status();
+            driver.replan_if_needed(map, robot, status, &mut self.report);
+            let priority = self.scenario.robots[index].priority;
+            commands.push(driver.drive(
+                robot,
+                &bodies,
+                &seen,
+                self.policy,
+                priority,
+                dt,
+                &mut self.lockstep,
+                &mut self.report,
+            ));
+        }
+        debug_assert!(self.report.obstacle_alerts >= alerts);
+        let collisions = self.world.collisions;
+        self.world.step(dt, &commands);
+        if self.world.collisions > collisions {
+            self.report.picture.incidents.extend(touching(&self.world));
+        }
+        for index in 0..self.drivers.len() {
+            self.after_step(index, now.millis(), t);
+        }
+        count_conflicts(
+            &self.world,
+            &self.drivers,
+            &self.config,
+            &mut self.in_conflict,
+            &mut self.report,
+        );
+        self.lockstep.run_until(now.plus(step));
+    }
+
+    /// Records robot `index`'s step and starts its next task when it has arrived.
+    fn after_step(&mut self, index: usize, millis: u64, t: f64) {
+        let driver = &mut self.drivers[index];
+        let robot = &mut self.world.robots[index];
+        let report = &mut self.report;
+        let here = robot.path.pose(robot.motion.along).0;
+        // A point every 0.5 s draws a smooth enough line.
+        if millis.is_multiple_of(500) && !driver.done {
+            report.picture.trajectories[index].1.push(here);
+        }
+        let moved = robot.motion.speed >= STILL;
+        match (moved, driver.still_since) {
+            // Coming to rest at the goal is the end of the task, not a halt.
+            (false, None) if !robot.arrived() => {
+                driver.still_since = Some(t);
+                report.stops += 1;
+                report.picture.stops.push(here);
+            }
+            (false, None) => driver.still_since = Some(t),
+            (true, Some(_)) => driver.still_since = None,
+            _ => {}
+        }
+        if !driver.done && robot.arrived() {
+            report.distance_m += robot.path.length();
+            report.missions_completed += 1;
+            let goal = driver.progress.goal().unwrap_or(NodeId(0));
+            driver.progress.reached();
+            match driver.plan(&self.scenario.map, Start::At(goal, Some(here)), report) {
+                Some(path) => driver.follow(robot, path),
+                None => driver.done = true,
+            }
         }
     }
-    let mut report = RunReport {
+
+    fn finish(mut self) -> RunReport {
+        let t = seconds(self.lockstep.now());
+        let mut report = self.report;
+        for (index, driver) in self.drivers.iter().enumerate() {
+            if !driver.done {
+                report.distance_m += self.world.robots[index].motion.along;
+                if driver.still_since.is_some_and(|since| t - since >= STUCK) {
+                    report.deadlocks += 1;
+                }
+            }
+        }
+        let waits: Vec<f64> = self
+            .drivers
+            .iter_mut()
+            .flat_map(|d| std::mem::take(&mut d.waits))
+            .collect();
+        if !waits.is_empty() {
+            report.mean_intersection_wait_s = waits.iter().sum::<f64>() / waits.len() as f64;
+        }
+        report.collisions = self.world.collisions;
+        report.messages = self.lockstep.bus().stats().published;
+        report.traffic = self.lockstep.traffic();
+        report.elapsed_s = t;
+        report
+    }
+}
+
+fn seconds(time: coop_core::units::Timestamp) -> f64 {
+    time.millis() as f64 / 1000.0
+}
+
+/// A report with nothing counted yet.
+fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) -> RunReport {
+    RunReport {
         policy,
-        seed: options.seed,
+        seed,
         collisions: 0,
         conflict_zone_violations: 0,
         entered_without_grant: 0,
@@ -218,11 +386,15 @@ pub async fn run(
         mean_intersection_wait_s: 0.0,
         stops: 0,
         distance_m: 0.0,
+        goods_passed: 0,
+        obstacle_alerts: 0,
+        turned_back: 0,
+        tasks_skipped: 0,
         messages: 0,
         traffic: BTreeMap::new(),
         elapsed_s: 0.0,
         picture: Picture {
-            title: format!("{}: {policy:?}, seed {}", scenario.name, options.seed),
+            title: format!("{}: {policy:?}, seed {seed}", scenario.name),
             trajectories: scenario
                 .robots
                 .iter()
@@ -230,176 +402,49 @@ pub async fn run(
                 .collect(),
             ..Picture::default()
         },
-    };
-    let dt = options.step.as_secs_f64();
-    let observation = config.cp.observation_distance;
-    let mut in_conflict: Vec<(usize, usize)> = Vec::new();
-    let mut now = lockstep.now();
-    let end = now.plus(options.duration);
-    while now < end && !drivers.iter().all(|driver| driver.done) {
-        let t = now.millis() as f64 / 1000.0;
-        let bodies = world.bodies();
-        let mut commands = Vec::with_capacity(drivers.len());
-        for (index, driver) in drivers.iter_mut().enumerate() {
-            let robot = &world.robots[index];
-            let (point, heading) = robot.path.pose(robot.motion.along);
-            let pose = (position(point), motion(heading, robot.motion.speed));
-            let seen = lidar(&robot.body(), &bodies, observation);
-            lockstep.input(driver.station, |core, now| {
-                core.handle_pose(now, pose.0, pose.1);
-                // A detection the core refuses is counted there; the rest is used.
-                let _ = core.handle_scan(now, &seen);
-            });
-            let command = if driver.done {
-                Command {
-                    hold_at: Some(robot.motion.along),
-                    speed_cap: Some(0.0),
-                }
-            } else {
-                let priority = scenario.robots[index].priority;
-                drive(
-                    driver,
-                    robot,
-                    policy,
-                    priority,
-                    dt,
-                    &mut lockstep,
-                    &mut report,
-                )
-            };
-            commands.push(command);
-        }
-        let collisions = world.collisions;
-        world.step(dt, &commands);
-        if world.collisions > collisions {
-            report.picture.incidents.extend(touching(&world));
-        }
-        for (index, driver) in drivers.iter_mut().enumerate() {
-            let robot = &mut world.robots[index];
-            let here = robot.path.pose(robot.motion.along).0;
-            // A point every 0.5 s draws a smooth enough line.
-            if now.millis().is_multiple_of(500) && !driver.done {
-                report.picture.trajectories[index].1.push(here);
-            }
-            let moved = robot.motion.speed >= STILL;
-            match (moved, driver.still_since) {
-                // Coming to rest at the goal is the end of the task, not a halt.
-                (false, None) if !robot.arrived() => {
-                    driver.still_since = Some(t);
-                    report.stops += 1;
-                    report.picture.stops.push(here);
-                }
-                (false, None) => driver.still_since = Some(t),
-                (true, Some(_)) => driver.still_since = None,
-                _ => {}
-            }
-            if !driver.done && robot.arrived() {
-                report.distance_m += robot.path.length();
-                report.missions_completed += 1;
-                let goal = driver.progress.goal().unwrap_or(NodeId(0));
-                driver.progress.reached();
-                match path_for(map, &driver.progress, goal, index)? {
-                    Some(path) => {
-                        robot.path = path;
-                        robot.motion.along = 0.0;
-                        driver.crossing = 0;
-                    }
-                    None => driver.done = true,
-                }
-            }
-        }
-        count_conflicts(&world, &drivers, &config, &mut in_conflict, &mut report);
-        now = now.plus(options.step);
-        lockstep.run_until(now);
     }
-    let t = now.millis() as f64 / 1000.0;
-    for (index, driver) in drivers.iter().enumerate() {
-        if !driver.done {
-            report.distance_m += world.robots[index].motion.along;
-            if driver.still_since.is_some_and(|since| t - since >= STUCK) {
-                report.deadlocks += 1;
-            }
-        }
-    }
-    let waits: Vec<f64> = drivers
-        .iter()
-        .flat_map(|d| d.waits.iter().copied())
-        .collect();
-    if !waits.is_empty() {
-        report.mean_intersection_wait_s = waits.iter().sum::<f64>() / waits.len() as f64;
-    }
-    report.collisions = world.collisions;
-    report.messages = lockstep.bus().stats().published;
-    report.traffic = lockstep.traffic();
-    report.elapsed_s = t;
-    Ok(report)
 }
 
-/// What `driver`'s robot does this step at the next crossing of its path.
-fn drive(
-    driver: &mut Driver,
-    robot: &Robot,
-    policy: SimPolicy,
-    priority: u8,
-    dt: f64,
-    lockstep: &mut Lockstep,
-    report: &mut RunReport,
-) -> Command {
-    let along = robot.motion.along;
-    let Some(&crossing) = robot.path.crossings().get(driver.crossing) else {
-        return Command::default();
-    };
-    // Standing still near or in the intersection is waiting for it, whatever the policy.
-    if robot.motion.speed < STILL && along >= crossing.stop_line - REQUEST_DISTANCE {
-        driver.wait += dt;
+/// The scenario's random goods for `seed`: in the lanes its robots' missions drive, not
+/// those they start in. The same seed places them the same way under every policy.
+fn scattered_goods(scenario: &Scenario, seed: u64) -> Vec<coop_sim::sensors::Body> {
+    if scenario.random_goods == 0 {
+        return Vec::new();
     }
-    if along >= crossing.zone_end {
-        driver.waits.push(std::mem::take(&mut driver.wait));
-        if policy != SimPolicy::None {
-            let _ = lockstep.input(driver.station, |core, now| core.exited_intersection(now));
-        }
-        driver.crossing += 1;
-        driver.inside = None;
-        return Command::default();
-    }
-    if along >= crossing.zone_start && driver.inside.is_none() {
-        driver.inside = Some(crossing);
-        if policy != SimPolicy::None {
-            let entered =
-                lockstep.input(driver.station, |core, now| core.entered_intersection(now));
-            if entered.is_err() {
-                report.entered_without_grant += 1;
+    let map = &scenario.map;
+    let mut lanes: Vec<LaneId> = Vec::new();
+    for spec in &scenario.robots {
+        let mut at = spec.start;
+        let rounds = if spec.mission.repeat { 2 } else { 1 };
+        for &goal in spec
+            .mission
+            .goals
+            .iter()
+            .cycle()
+            .take(spec.mission.goals.len() * rounds)
+        {
+            if let Some(route) = map.route(at, goal) {
+                lanes.extend(route.lanes);
             }
+            at = goal;
         }
     }
-    if policy == SimPolicy::None || driver.inside.is_some() {
-        return Command::default();
-    }
-    // Its station is idle between one crossing's CLEARED and the next request.
-    let idle = lockstep.station(driver.station).crossing_status() == Status::Idle;
-    if idle && along >= crossing.stop_line - REQUEST_DISTANCE {
-        let seconds = (crossing.stop_line - along).max(0.0) / robot.limits.max_speed;
-        if let Ok(eta) = Eta::from_seconds(seconds).or_else(|_| Eta::new(0)) {
-            let request = CrossingRequest {
-                maneuver: crossing.maneuver,
-                priority: TaskPriority(priority),
-                urgency: Urgency(0),
-                eta,
-            };
-            // Idle, so never `Busy`.
-            let _ = lockstep.input(driver.station, |core, now| {
-                core.request_crossing(now, request)
-            });
-        }
-    }
-    let status = lockstep.station(driver.station).crossing_status();
-    if matches!(status, Status::Granted | Status::Crossing) {
-        return Command::default();
-    }
-    Command {
-        hold_at: Some(crossing.stop_line),
-        speed_cap: None,
-    }
+    let starts: Vec<NodeId> = scenario.robots.iter().map(|spec| spec.start).collect();
+    lanes.retain(|&lane| {
+        let l = map.lane(lane);
+        !starts.contains(&l.from) && !starts.contains(&l.to)
+    });
+    lanes.sort();
+    lanes.dedup();
+    // Not the emulator's sequence: goods do not move when the network's draws change.
+    let mut rng = SplitMix64::new(seed ^ 0x6F62_7374_6163_6C65);
+    scatter_goods(
+        map,
+        &lanes,
+        scenario.random_goods,
+        scenario::GOODS_TRACKS,
+        &mut rng,
+    )
 }
 
 /// Refuses a robot the world cannot move.
@@ -444,18 +489,6 @@ fn supervisor_of(intersection: IntersectionId) -> StationId {
     StationId(SUPERVISOR_ID.0 + u32::from(intersection.0))
 }
 
-/// The path of robot `robot` from `at` to its current goal; `None` when it has none.
-fn path_for(
-    map: &coop_sim::map::Map,
-    progress: &Progress,
-    at: NodeId,
-    robot: usize,
-) -> Result<Option<Path>, SimError> {
-    progress
-        .path_from(map, at)
-        .map_err(|source| SimError::Unreachable { robot, source })
-}
-
 /// A path of one point: a robot with nothing to do.
 fn standing(map: &coop_sim::map::Map, at: NodeId) -> Path {
     let route = coop_sim::map::Route {
@@ -466,7 +499,7 @@ fn standing(map: &coop_sim::map::Map, at: NodeId) -> Path {
 }
 
 /// A site point as a message position (the site is far smaller than the range).
-fn position(point: Point2<f64>) -> Position {
+pub(super) fn position(point: Point2<f64>) -> Position {
     Position::from_metres(point).unwrap_or(Position::ORIGIN)
 }
 

@@ -23,7 +23,8 @@ use std::collections::{BTreeMap, BinaryHeap, HashMap};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
 use std::time::{Duration, Instant, SystemTime};
 
-use netem::{LinkState, SplitMix64};
+use coop_core::random::SplitMix64;
+use netem::LinkState;
 pub use netem::{Loss, Netem, NetemError};
 
 use crate::keyexpr::{includes, validate_expr, validate_key};

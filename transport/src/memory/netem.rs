@@ -3,6 +3,8 @@
 
 use std::time::Duration;
 
+use coop_core::random::SplitMix64;
+
 /// How a link treats messages, after Linux `netem`: a delay, losses, duplicates and
 /// reordering. The default is a perfect link (no delay, nothing lost).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -162,45 +164,6 @@ impl Netem {
     }
 }
 
-/// SplitMix64 (Steele, Lea, Flood 2014): small, fast and good enough to emulate a network;
-/// seeded, so the same seed replays the same run.
-#[derive(Debug, Clone)]
-pub(crate) struct SplitMix64(u64);
-
-impl SplitMix64 {
-    pub(crate) fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    pub(crate) fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// A uniform value in [0, 1).
-    fn unit(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// True with probability `p`; always draws, so the sequence does not depend on `p`.
-    fn chance(&mut self, p: f64) -> bool {
-        self.unit() < p
-    }
-
-    /// A uniform duration in `0..=max`, to the nanosecond.
-    fn up_to(&mut self, max: Duration) -> Duration {
-        let nanos = u64::try_from(max.as_nanos()).unwrap_or(u64::MAX);
-        let draw = self.next_u64();
-        match nanos.checked_add(1) {
-            Some(span) => Duration::from_nanos(draw % span),
-            None => Duration::from_nanos(draw),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -235,14 +198,5 @@ mod tests {
             loss_bad: 1.0,
         };
         assert!((loss.mean_rate() - 0.1).abs() < 1e-12);
-    }
-
-    #[test]
-    fn jitter_stays_within_its_bound() {
-        let mut rng = SplitMix64::new(1);
-        let max = Duration::from_micros(250);
-        let draws: Vec<Duration> = (0..10_000).map(|_| rng.up_to(max)).collect();
-        assert!(draws.iter().all(|d| *d <= max));
-        assert!(draws.iter().any(|d| *d > max / 2) && draws.iter().any(|d| *d < max / 2));
     }
 }

@@ -1,0 +1,478 @@
+//! A robot's driver: what the robot does each step with what its sensors see and its
+//! station tells it. It asks for every intersection on its path and holds at the stop
+//! line until granted; slows near alerts and stops for a pedestrian stepping in front;
+//! swerves round goods when its lane leaves room, and otherwise raises an alert, turns
+//! back and plans round the lane, as robots told of the alert do.
+
+use coop_core::codes::{CauseCode, ObjectClass, SubCauseCode};
+use coop_core::ids::{TaskPriority, TrackId, Urgency};
+use coop_core::services::cp::Detection;
+use coop_core::services::den::{EventChange, EventReport};
+use coop_core::services::negotiation::{CrossingRequest, Status};
+use coop_core::station::{Advice, StationEvent};
+use coop_core::units::{Distance, Eta, InformationQuality, ValidityDuration};
+use coop_sim::map::{LaneId, Map, NodeId, Route};
+use coop_sim::mission::Progress;
+use coop_sim::path::{Crossing, Path};
+use coop_sim::sensors::{Body, free_distance, nearest_ahead};
+use coop_sim::world::{Command, FOLLOWING_GAP, RADAR_RANGE, Robot};
+use nalgebra::Point2;
+
+use super::{RunReport, SimPolicy, position};
+use crate::runtime::Lockstep;
+
+/// How far before its stop line a robot asks to cross, m.
+pub(super) const REQUEST_DISTANCE: f64 = 4.0;
+/// Below this speed a robot stands still, m/s.
+pub(super) const STILL: f64 = 0.05;
+/// The speed near an alert, m/s.
+pub(super) const SLOW_SPEED: f64 = 0.5;
+/// The room a robot leaves between itself and goods it passes, m.
+const PASS_MARGIN: f64 = 0.15;
+/// How long a robot takes, along its path, to swerve aside or back, m.
+const SWERVE: f64 = 1.5;
+/// How long an obstacle alert stays valid: goods stay until someone moves them, s.
+const OBSTACLE_VALIDITY: u32 = 600;
+
+/// One robot's driver.
+#[derive(Debug)]
+pub(super) struct Driver {
+    /// Its station on the bus.
+    pub(super) station: usize,
+    /// Its mission.
+    pub(super) progress: Progress,
+    /// The next crossing of its path.
+    pub(super) crossing: usize,
+    /// The crossing whose conflict zone it is in, if any.
+    pub(super) inside: Option<Crossing>,
+    /// Nothing more to do (mission over, or no goal it can reach).
+    pub(super) done: bool,
+    /// Since when it stands still.
+    pub(super) still_since: Option<f64>,
+    /// Time waited at each crossing so far.
+    pub(super) waits: Vec<f64>,
+    /// Time waited at the crossing ahead.
+    pub(super) wait: f64,
+    /// What its station advises.
+    advice: Advice,
+    /// Lanes it knows are blocked: seen itself or told by an alert.
+    blocked: Vec<LaneId>,
+    /// A lane ahead became blocked: plan again when safe.
+    replan: bool,
+    /// Goods it has dealt with on its current path (passed or found blocking).
+    handled: Vec<TrackId>,
+    /// Goods it raised an alert for.
+    reported: Vec<TrackId>,
+}
+
+impl Driver {
+    pub(super) fn new(station: usize, progress: Progress, done: bool) -> Self {
+        Self {
+            station,
+            progress,
+            crossing: 0,
+            inside: None,
+            done,
+            // Robots start at rest: that is not a halt.
+            still_since: Some(0.0),
+            waits: Vec::new(),
+            wait: 0.0,
+            advice: Advice::Proceed,
+            blocked: Vec::new(),
+            replan: false,
+            handled: Vec::new(),
+            reported: Vec::new(),
+        }
+    }
+
+    /// Takes in what its station told it since the last step.
+    pub(super) fn listen(&mut self, map: &Map, events: Vec<StationEvent>) {
+        for event in events {
+            match event {
+                StationEvent::Advice(advice) => self.advice = advice,
+                StationEvent::Alert(alert)
+                    if alert.denm.situation_container.cause_code == CauseCode::Obstacle
+                        && matches!(
+                            alert.change,
+                            EventChange::Triggered | EventChange::Updated
+                        ) =>
+                {
+                    let at = alert.denm.management_container.event_position.point();
+                    if let Some((lane, _)) = map.lane_holding(at) {
+                        self.block(lane);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+
+    fn block(&mut self, lane: LaneId) {
+        if !self.blocked.contains(&lane) {
+            self.blocked.push(lane);
+            self.replan = true;
+        }
+    }
+
+    /// The path to the current goal from `start`, round the blocked lanes; goals it cannot
+    /// reach, or stands at, are skipped (the unreachable counted in `report`). `None` when
+    /// no goal can be reached, or the mission is over.
+    pub(super) fn plan(&mut self, map: &Map, start: Start, report: &mut RunReport) -> Option<Path> {
+        for _ in 0..self.progress.goals() {
+            let goal = self.progress.goal()?;
+            let (node, first) = match start {
+                Start::At(node, _) => (node, None),
+                Start::Joining(_, lane) | Start::TurningBack(_, _, lane) => {
+                    (map.lane(lane).to, Some(lane))
+                }
+            };
+            match map.route_avoiding(node, goal, &self.blocked, first) {
+                Some(route) if route.lanes.is_empty() && first.is_none() => {}
+                Some(route) => {
+                    let lanes: Vec<LaneId> = first.into_iter().chain(route.lanes).collect();
+                    let route = Route {
+                        length: route.length,
+                        lanes,
+                    };
+                    return Some(match start {
+                        Start::At(node, None) => Path::new(map, node, &route),
+                        Start::At(_, Some(point)) | Start::Joining(point, _) => {
+                            Path::joining(map, point, &route)
+                        }
+                        Start::TurningBack(point, towards, _) => {
+                            Path::joining_towards(map, point, towards, &route)
+                        }
+                    });
+                }
+                None => report.tasks_skipped += 1,
+            }
+            self.progress.skip();
+        }
+        None
+    }
+
+    /// Plans again from where the robot is if a lane ahead became blocked, once it is
+    /// between crossings (not asking, not inside): the new path may turn elsewhere.
+    pub(super) fn replan_if_needed(
+        &mut self,
+        map: &Map,
+        robot: &mut Robot,
+        status: Status,
+        report: &mut RunReport,
+    ) {
+        if !self.replan || self.inside.is_some() || status != Status::Idle {
+            return;
+        }
+        self.replan = false;
+        let along = robot.motion.along;
+        let Some(leg) = robot.path.leg_at(along).copied() else {
+            return;
+        };
+        let ahead = robot.path.legs().iter().filter(|l| l.start > leg.start);
+        if !ahead.clone().any(|l| self.blocked.contains(&l.lane)) {
+            return;
+        }
+        let here = robot.path.pose(along).0;
+        match self.plan(map, Start::Joining(here, leg.lane), report) {
+            Some(path) => self.follow(robot, path),
+            None => self.done = true,
+        }
+    }
+
+    /// Drives `path` from its start, which is where the robot is.
+    pub(super) fn follow(&mut self, robot: &mut Robot, path: Path) {
+        robot.path = path;
+        robot.motion.along = 0.0;
+        self.crossing = 0;
+        // Goods passed or avoided on the old path are looked at again on the new one.
+        self.handled.clear();
+    }
+
+    /// Deals with goods the radar sees ahead: swerves if the lane leaves room; otherwise
+    /// raises an alert (once), marks the lane blocked, and turns back when it stands
+    /// before them in that lane and the other half of the aisle is clear.
+    pub(super) fn mind_goods(
+        &mut self,
+        map: &Map,
+        robot: &mut Robot,
+        bodies: &[Body],
+        lockstep: &mut Lockstep,
+        report: &mut RunReport,
+    ) {
+        let along = robot.motion.along;
+        let goods = goods_of(bodies);
+        let Some((_, body)) = nearest_ahead(&robot.path, along, robot.radius, &goods, RADAR_RANGE)
+        else {
+            return;
+        };
+        let reach = along + RADAR_RANGE + body.radius;
+        let at = robot
+            .path
+            .project(body.position, along, reach)
+            .map(|(at, _)| at);
+        let goods_lane = at.and_then(|at| robot.path.leg_at(at)).map(|leg| leg.lane);
+        if !self.handled.contains(&body.track_id) {
+            self.handled.push(body.track_id);
+            if let Some(path) = swerve(map, robot, &body) {
+                robot.path = path;
+                report.goods_passed += 1;
+                return;
+            }
+            if let Some(lane) = goods_lane {
+                self.block(lane);
+            }
+            if !self.reported.contains(&body.track_id)
+                && let Some(alert) = obstacle_report(robot, &body)
+            {
+                self.reported.push(body.track_id);
+                lockstep.input(self.station, |core, now| core.trigger_event(now, alert));
+                report.obstacle_alerts += 1;
+            }
+        }
+        let own_lane = robot.path.leg_at(along).map(|leg| leg.lane);
+        let stuck = goods_lane.is_some_and(|lane| self.blocked.contains(&lane))
+            && goods_lane == own_lane
+            && robot.motion.speed < STILL
+            && self.inside.is_none();
+        // On a one-way lane it can only wait.
+        let (true, Some(lane)) = (stuck, own_lane) else {
+            return;
+        };
+        let Some(reverse) = map.reverse(lane) else {
+            return;
+        };
+        // Back and across, clear of the goods, if that leaves room to stop before the
+        // intersection behind; straight across otherwise.
+        let (here, heading) = robot.path.pose(along);
+        let behind = here - nalgebra::Vector2::new(heading.cos(), heading.sin()) * SWERVE;
+        let back = self.plan(map, Start::TurningBack(here, behind, reverse), report);
+        let roomy = |path: &Path| {
+            let first = path.legs().first().map_or(0.0, |leg| leg.start);
+            path.crossings()
+                .first()
+                .is_none_or(|c| c.stop_line - first >= REQUEST_DISTANCE / 2.0)
+        };
+        let path = match back {
+            Some(path) if roomy(&path) => Some(path),
+            Some(_) => self.plan(map, Start::Joining(here, reverse), report),
+            None => None,
+        };
+        let Some(path) = path else {
+            self.done = true;
+            return;
+        };
+        // A request for the crossing ahead is for a way it will not take now.
+        if lockstep.station(self.station).crossing_status() != Status::Idle {
+            let _ = lockstep.input(self.station, |core, now| core.cancel_crossing(now));
+        }
+        self.replan = false;
+        self.follow(robot, path);
+        report.turned_back += 1;
+    }
+
+    /// What the robot does this step at the next crossing of its path, and for the
+    /// station's advice.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn drive(
+        &mut self,
+        robot: &Robot,
+        bodies: &[Body],
+        seen: &[Detection],
+        policy: SimPolicy,
+        priority: u8,
+        dt: f64,
+        lockstep: &mut Lockstep,
+        report: &mut RunReport,
+    ) -> Command {
+        let mut command = self.cross(robot, bodies, policy, priority, dt, lockstep, report);
+        // Crossing over to the other lane (turning round): only when no robot is near
+        // where it joins it.
+        let along = robot.motion.along;
+        if robot
+            .path
+            .legs()
+            .first()
+            .is_some_and(|leg| along < leg.start)
+            && robot.motion.speed < STILL
+            && !landing_clear(&robot.path, robot, bodies)
+        {
+            command.hold_at = Some(along);
+        }
+        match self.advice {
+            Advice::Proceed => {}
+            Advice::Slow => command.speed_cap = Some(SLOW_SPEED),
+            Advice::Stop => {
+                // Robots and goods are the radar's: it keeps the gap and the way. A person
+                // at risk who is walking in front may step into the way: stop.
+                let core = lockstep.station(self.station);
+                let heading = robot.path.pose(robot.motion.along).1;
+                let facing = nalgebra::Vector2::new(heading.cos(), heading.sin());
+                let stepping_in = core.cp().risks().any(|(track, sub_cause)| {
+                    sub_cause == SubCauseCode::InvolvingVulnerableUser
+                        && seen.iter().any(|d| {
+                            d.track_id == track && d.speed > STILL && d.offset.dot(&facing) > 0.0
+                        })
+                });
+                if stepping_in {
+                    command.hold_at = Some(robot.motion.along);
+                } else {
+                    command.speed_cap = Some(SLOW_SPEED);
+                }
+            }
+        }
+        command
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn cross(
+        &mut self,
+        robot: &Robot,
+        bodies: &[Body],
+        policy: SimPolicy,
+        priority: u8,
+        dt: f64,
+        lockstep: &mut Lockstep,
+        report: &mut RunReport,
+    ) -> Command {
+        let along = robot.motion.along;
+        let Some(&crossing) = robot.path.crossings().get(self.crossing) else {
+            return Command::default();
+        };
+        // Standing still near or in the intersection is waiting for it, whatever the policy.
+        if robot.motion.speed < STILL && along >= crossing.stop_line - REQUEST_DISTANCE {
+            self.wait += dt;
+        }
+        if along >= crossing.zone_end {
+            self.waits.push(std::mem::take(&mut self.wait));
+            if policy != SimPolicy::None {
+                let _ = lockstep.input(self.station, |core, now| core.exited_intersection(now));
+            }
+            self.crossing += 1;
+            self.inside = None;
+            return Command::default();
+        }
+        if along >= crossing.zone_start && self.inside.is_none() {
+            self.inside = Some(crossing);
+            if policy != SimPolicy::None {
+                let entered =
+                    lockstep.input(self.station, |core, now| core.entered_intersection(now));
+                if entered.is_err() {
+                    report.entered_without_grant += 1;
+                }
+            }
+        }
+        if policy == SimPolicy::None || self.inside.is_some() {
+            return Command::default();
+        }
+        // Its station is idle between one crossing's CLEARED and the next request. It asks
+        // at the head of its queue only: a grant behind a robot still waiting at the line
+        // could not be used, and would hold that robot up (head-of-line deadlock).
+        let idle = lockstep.station(self.station).crossing_status() == Status::Idle;
+        let robots: Vec<Body> = bodies
+            .iter()
+            .filter(|b| b.class == ObjectClass::Iav && b.track_id != robot.track_id)
+            .copied()
+            .collect();
+        let head = free_distance(&robot.path, along, robot.radius, &robots, REQUEST_DISTANCE)
+            .is_none_or(|free| along + free + FOLLOWING_GAP >= crossing.stop_line);
+        if idle && head && along >= crossing.stop_line - REQUEST_DISTANCE {
+            let seconds = (crossing.stop_line - along).max(0.0) / robot.limits.max_speed;
+            if let Ok(eta) = Eta::from_seconds(seconds).or_else(|_| Eta::new(0)) {
+                let request = CrossingRequest {
+                    maneuver: crossing.maneuver,
+                    priority: TaskPriority(priority),
+                    urgency: Urgency(0),
+                    eta,
+                };
+                // Idle, so never `Busy`.
+                let _ = lockstep.input(self.station, |core, now| {
+                    core.request_crossing(now, request)
+                });
+            }
+        }
+        let status = lockstep.station(self.station).crossing_status();
+        if matches!(status, Status::Granted | Status::Crossing) {
+            return Command::default();
+        }
+        Command {
+            hold_at: Some(crossing.stop_line),
+            speed_cap: None,
+        }
+    }
+}
+
+/// Where a new path starts.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Start {
+    /// At a waypoint: where the robot stands if it has driven there (a goal just reached;
+    /// it may turn round to leave), or on the route's first lane (the start of a run).
+    At(NodeId, Option<Point2<f64>>),
+    /// From a point beside a lane, joining it (a new plan in mid-lane).
+    Joining(Point2<f64>, LaneId),
+    /// From a point, joining the reverse lane at its point nearest to the second point.
+    TurningBack(Point2<f64>, Point2<f64>, LaneId),
+}
+
+/// The robot's path swerving round `goods`, if its lane leaves room on one side (the
+/// smaller swerve if both do) and the swerve fits before the goods, on a straight stretch
+/// clear of intersections.
+fn swerve(map: &Map, robot: &Robot, goods: &Body) -> Option<Path> {
+    let path = &robot.path;
+    let along = robot.motion.along;
+    let (at, _) = path.project(goods.position, along, along + RADAR_RANGE + goods.radius)?;
+    let lane = map.lane(path.leg_at(at)?.lane);
+    let across = path.lateral(goods.position, at);
+    let clearance = robot.radius + goods.radius + PASS_MARGIN;
+    let room = lane.width / 2.0 - robot.radius;
+    let shift = [across + clearance, across - clearance]
+        .into_iter()
+        .filter(|shift| shift.abs() <= room)
+        .min_by(|a, b| a.abs().total_cmp(&b.abs()))?;
+    let (from, to) = (at - clearance, at + clearance);
+    let start = (from - SWERVE).max(along);
+    // Too close to swerve: it would brush the goods on the way out.
+    if from - start < SWERVE / 3.0 {
+        return None;
+    }
+    path.detour([start, from, to, to + SWERVE], shift).ok()
+}
+
+/// The alert a robot raises for goods it cannot pass: an obstacle where they are (`None`
+/// only for distances beyond a DENM's range, which a site never has).
+fn obstacle_report(robot: &Robot, goods: &Body) -> Option<EventReport> {
+    let here = robot.path.pose(robot.motion.along).0;
+    Some(EventReport {
+        cause: CauseCode::Obstacle,
+        sub_cause: SubCauseCode::Unavailable,
+        position: position(goods.position),
+        distance: Distance::from_metres((goods.position - here).norm()).ok()?,
+        quality: InformationQuality::HIGHEST,
+        validity: ValidityDuration::new(OBSTACLE_VALIDITY).ok()?,
+    })
+}
+
+/// Room a robot wants around the point where it joins the other lane, m.
+const LANDING_ROOM: f64 = 2.0;
+
+/// Whether the robot can start `path`, which begins by crossing to another lane: no
+/// other robot near where it joins it.
+pub(super) fn landing_clear(path: &Path, robot: &Robot, bodies: &[Body]) -> bool {
+    let Some(leg) = path.legs().first() else {
+        return true;
+    };
+    let landing = path.pose(leg.start).0;
+    bodies.iter().all(|body| {
+        body.track_id == robot.track_id
+            || body.class != ObjectClass::Iav
+            || (body.position - landing).norm() >= LANDING_ROOM + body.radius + robot.radius
+    })
+}
+
+/// The goods a robot's radar can see: what stands still and is not a robot.
+pub(super) fn goods_of(bodies: &[Body]) -> Vec<Body> {
+    bodies
+        .iter()
+        .filter(|body| body.class == ObjectClass::Object)
+        .copied()
+        .collect()
+}
