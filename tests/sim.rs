@@ -190,8 +190,9 @@ async fn looping(name: &str, policy: SimPolicy, seed: u64, loss: f64, secs: u64)
 #[tokio::test]
 async fn the_paper_plan_runs_without_collision_or_violation_over_seeds_and_loss() {
     for policy in COOPERATIVE {
-        for (seed, loss) in [(1, 0.0), (2, 0.0), (3, 0.3)] {
-            let report = looping("bahnes", policy, seed, loss, 90).await;
+        for (seed, loss) in [(1, 0.0), (2, 0.0), (3, 0.3), (4, 0.3)] {
+            let report = looping("bahnes", policy, seed, loss, 150).await;
+            assert_eq!(report.deadlocks, 0, "{policy:?} {seed}: {}", brief(&report));
             // Ten robots on loops of 40 to 120 m for 90 s: dozens of tasks.
             assert!(
                 report.missions_completed >= 30,
@@ -210,8 +211,8 @@ async fn the_paper_plan_runs_without_collision_or_violation_over_seeds_and_loss(
 #[tokio::test]
 async fn goods_are_passed_or_turned_back_from_and_pedestrians_let_by() {
     for policy in COOPERATIVE {
-        for seed in [1, 2] {
-            let report = looping("obstacles", policy, seed, 0.0, 150).await;
+        for (seed, loss) in [(1, 0.0), (2, 0.0), (3, 0.3)] {
+            let report = looping("obstacles", policy, seed, loss, 150).await;
             assert_eq!(report.deadlocks, 0, "{policy:?} {seed}: {}", brief(&report));
             assert!(report.goods_passed >= 2, "{}", brief(&report));
             // The first robot down the aisle at x = 10 finds the pallet, raises the alert

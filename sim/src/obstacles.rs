@@ -56,7 +56,8 @@ pub fn scatter_goods(
 
 /// A pedestrian walking to and fro between two points (across an aisle), pausing at
 /// each end. It never steps into a body, and it waits rather than step towards a robot
-/// that is moving close by: people give way to machines that keep coming.
+/// that is moving close by: people give way to machines that keep coming. When a body
+/// stays in its way, it turns back after a while.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Walker {
     /// Its body, where it is now.
@@ -71,7 +72,12 @@ pub struct Walker {
     pub pause: f64,
     /// Time left to stay where it is, s.
     pub resting: f64,
+    /// How long it has waited for a body in its way, s.
+    waiting: f64,
 }
+
+/// How long a pedestrian waits for a body in its way before it turns back, s.
+pub const PEDESTRIAN_PATIENCE: f64 = 2.0;
 
 /// How close (between edges) a pedestrian lets a moving robot come before it stops, m.
 pub const PEDESTRIAN_GAP: f64 = 1.0;
@@ -86,6 +92,7 @@ impl Walker {
             speed,
             pause,
             resting: 0.0,
+            waiting: 0.0,
         }
     }
 
@@ -118,9 +125,17 @@ impl Walker {
             then < keep && then < now
         });
         if !blocked {
+            self.waiting = 0.0;
             self.body.position = next;
             self.body.yaw = way.y.atan2(way.x);
             self.body.speed = stride / dt;
+            return;
+        }
+        // A robot standing in the way may be waiting for it: give way, go back.
+        self.waiting += dt;
+        if self.waiting >= PEDESTRIAN_PATIENCE {
+            self.waiting = 0.0;
+            core::mem::swap(&mut self.from, &mut self.to);
         }
     }
 }

@@ -248,7 +248,8 @@ impl Path {
                 self.points.push(point);
                 self.at.push(0.0);
             }
-            Some(&last) if last != point => {
+            // Nearer than a micrometre is the same point (a projection's rounding).
+            Some(&last) if (point - last).norm() > 1e-6 => {
                 self.at.push(self.length() + (point - last).norm());
                 self.points.push(point);
             }

@@ -41,7 +41,7 @@ const MARGIN: f64 = 2.0;
 pub fn render(map: &Map, picture: &Picture) -> String {
     let (min, max) = bounds(map, picture);
     let width = (max.x - min.x + 2.0 * MARGIN) * SCALE;
-    let height = (max.y - min.y + 2.0 * MARGIN) * SCALE + 30.0;
+    let height = (max.y - min.y + 2.0 * MARGIN) * SCALE + 44.0;
     // Site y grows upwards, SVG y downwards.
     let at = |point: Point2<f64>| {
         (
@@ -60,12 +60,14 @@ pub fn render(map: &Map, picture: &Picture) -> String {
         r#"<text x="10" y="20" font-size="14">{}</text>"#,
         escape(&picture.title)
     );
-    for lane in map.lanes() {
-        let ((x1, y1), (x2, y2)) = (at(map.waypoint(lane.from)), at(map.waypoint(lane.to)));
+    // Each lane as a band of its width where robots drive it; a two-way aisle is two.
+    for (index, lane) in map.lanes().iter().enumerate() {
+        let (from, to) = map.lane_ends(crate::map::LaneId(index));
+        let ((x1, y1), (x2, y2)) = (at(from), at(to));
         let _ = writeln!(
             svg,
-            r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#d9d9d9" stroke-width="{:.1}" stroke-linecap="square"/>"##,
-            2.0 * lane.width * SCALE
+            r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#dcdcdc" stroke-width="{:.1}" stroke-linecap="square"/>"##,
+            lane.width * SCALE
         );
     }
     for intersection in map.intersections() {
@@ -130,10 +132,15 @@ pub fn render(map: &Map, picture: &Picture) -> String {
             y - 6.0
         );
     }
-    let legend_y = height - 8.0;
+    let legend_y = height - 22.0;
     let _ = writeln!(
         svg,
-        r##"<text x="10" y="{legend_y:.0}" font-size="11" fill="#404040">lines: trajectories by group · circles: stops · red crosses: incidents · dashed squares: conflict zones · brown: goods · orange triangles: obstacle alerts · green dots: pedestrian walks</text>"##
+        r##"<text x="10" y="{legend_y:.0}" font-size="11" fill="#404040">lines: trajectories by group · circles: stops · red crosses: incidents · dashed squares: conflict zones</text>"##
+    );
+    let _ = writeln!(
+        svg,
+        r##"<text x="10" y="{:.0}" font-size="11" fill="#404040">brown discs: goods · orange triangles: alerts for goods that block a lane · green dots: where pedestrians walk</text>"##,
+        legend_y + 14.0
     );
     svg.push_str("</svg>\n");
     svg
@@ -143,7 +150,9 @@ fn bounds(map: &Map, picture: &Picture) -> (Point2<f64>, Point2<f64>) {
     let points = map
         .waypoints()
         .iter()
-        .chain(picture.trajectories.iter().flat_map(|(_, points)| points));
+        .chain(picture.trajectories.iter().flat_map(|(_, points)| points))
+        .chain(picture.goods.iter().map(|(centre, _)| centre))
+        .chain(picture.walks.iter().flat_map(|(from, to)| [from, to]));
     let mut min = Point2::new(f64::INFINITY, f64::INFINITY);
     let mut max = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
     for point in points {

@@ -98,6 +98,8 @@ impl World {
             let wanted = command.speed_cap.unwrap_or(robot.limits.max_speed);
             robot.motion.step(dt, &robot.limits, wanted, stop_at);
         }
+        // Pedestrians see the robots where they are now.
+        let bodies = self.bodies();
         for walker in &mut self.walkers {
             walker.step(dt, &bodies);
         }

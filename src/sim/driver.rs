@@ -31,6 +31,8 @@ pub(super) const SLOW_SPEED: f64 = 0.5;
 const PASS_MARGIN: f64 = 0.15;
 /// How long a robot takes, along its path, to swerve aside or back, m.
 const SWERVE: f64 = 1.5;
+/// Room a robot that turns back wants before the stop line behind it, m.
+const TURN_ROOM: f64 = 0.5;
 /// How long an obstacle alert stays valid: goods stay until someone moves them, s.
 const OBSTACLE_VALIDITY: u32 = 600;
 
@@ -63,7 +65,19 @@ pub(super) struct Driver {
     handled: Vec<TrackId>,
     /// Goods it raised an alert for.
     reported: Vec<TrackId>,
+    /// How long it has held a grant it cannot use (a robot waiting ahead of it), s.
+    blocked_grant: f64,
+    /// The urgency of its request: it grows while the robot waits at the line.
+    urgency: u8,
+    /// How long it has waited at the line since it last asked, s.
+    waited: f64,
 }
+
+/// How long a robot waits at its stop line before it asks again, more urgently, s.
+const URGENCY_STEP: f64 = 5.0;
+
+/// How long a robot keeps a grant it cannot use before it gives it back, s.
+const GRANT_PATIENCE: f64 = 1.0;
 
 impl Driver {
     pub(super) fn new(station: usize, progress: Progress, done: bool) -> Self {
@@ -82,6 +96,9 @@ impl Driver {
             replan: false,
             handled: Vec::new(),
             reported: Vec::new(),
+            blocked_grant: 0.0,
+            urgency: 0,
+            waited: 0.0,
         }
     }
 
@@ -174,7 +191,10 @@ impl Driver {
         }
         let here = robot.path.pose(along).0;
         match self.plan(map, Start::Joining(here, leg.lane), report) {
-            Some(path) => self.follow(robot, path),
+            Some(path) => {
+                tracing::debug!(station = self.station, ?here, from = ?leg.lane, legs = ?path.legs(), crossings = ?path.crossings(), "plans round a blocked lane");
+                self.follow(robot, path);
+            }
             None => self.done = true,
         }
     }
@@ -214,6 +234,11 @@ impl Driver {
         if !self.handled.contains(&body.track_id) {
             self.handled.push(body.track_id);
             if let Some(path) = swerve(map, robot, &body) {
+                tracing::debug!(
+                    station = self.station,
+                    goods = body.track_id.0,
+                    "swerves round goods"
+                );
                 robot.path = path;
                 report.goods_passed += 1;
                 return;
@@ -241,22 +266,26 @@ impl Driver {
         let Some(reverse) = map.reverse(lane) else {
             return;
         };
-        // Back and across, clear of the goods, if that leaves room to stop before the
-        // intersection behind; straight across otherwise.
+        // Back and across, clear of the goods: as far back as leaves room to stop before
+        // the intersection behind, if there is one.
         let (here, heading) = robot.path.pose(along);
-        let behind = here - nalgebra::Vector2::new(heading.cos(), heading.sin()) * SWERVE;
-        let back = self.plan(map, Start::TurningBack(here, behind, reverse), report);
+        let facing = nalgebra::Vector2::new(heading.cos(), heading.sin());
         let roomy = |path: &Path| {
             let first = path.legs().first().map_or(0.0, |leg| leg.start);
             path.crossings()
                 .first()
-                .is_none_or(|c| c.stop_line - first >= REQUEST_DISTANCE / 2.0)
+                .is_none_or(|c| c.stop_line - first >= TURN_ROOM)
         };
-        let path = match back {
-            Some(path) if roomy(&path) => Some(path),
-            Some(_) => self.plan(map, Start::Joining(here, reverse), report),
-            None => None,
-        };
+        let mut path = None;
+        for back in [SWERVE, SWERVE / 2.0, 0.0] {
+            let behind = here - facing * back;
+            let candidate = self.plan(map, Start::TurningBack(here, behind, reverse), report);
+            let done = candidate.as_ref().is_none_or(|p| roomy(p) || back == 0.0);
+            path = candidate;
+            if done {
+                break;
+            }
+        }
         let Some(path) = path else {
             self.done = true;
             return;
@@ -266,6 +295,7 @@ impl Driver {
             let _ = lockstep.input(self.station, |core, now| core.cancel_crossing(now));
         }
         self.replan = false;
+        tracing::debug!(station = self.station, ?here, start = ?path.pose(0.0), "turns back");
         self.follow(robot, path);
         report.turned_back += 1;
     }
@@ -292,7 +322,7 @@ impl Driver {
             .path
             .legs()
             .first()
-            .is_some_and(|leg| along < leg.start)
+            .is_some_and(|leg| along < leg.start && leg.start > HOP)
             && robot.motion.speed < STILL
             && !landing_clear(&robot.path, robot, bodies)
         {
@@ -344,6 +374,7 @@ impl Driver {
         }
         if along >= crossing.zone_end {
             self.waits.push(std::mem::take(&mut self.wait));
+            (self.urgency, self.waited) = (0, 0.0);
             if policy != SimPolicy::None {
                 let _ = lockstep.input(self.station, |core, now| core.exited_intersection(now));
             }
@@ -381,13 +412,37 @@ impl Driver {
                 let request = CrossingRequest {
                     maneuver: crossing.maneuver,
                     priority: TaskPriority(priority),
-                    urgency: Urgency(0),
+                    urgency: Urgency(self.urgency),
                     eta,
                 };
                 // Idle, so never `Busy`.
                 let _ = lockstep.input(self.station, |core, now| {
                     core.request_crossing(now, request)
                 });
+            }
+        }
+        let status = lockstep.station(self.station).crossing_status();
+        // A grant it cannot use holds up the robot ahead, which waits for it: give it
+        // back and ask again at the head of the queue.
+        if status == Status::Granted && !head && robot.motion.speed < STILL {
+            self.blocked_grant += dt;
+            if self.blocked_grant >= GRANT_PATIENCE {
+                self.blocked_grant = 0.0;
+                let _ = lockstep.input(self.station, |core, now| core.cancel_crossing(now));
+                report.grants_returned += 1;
+            }
+        } else {
+            self.blocked_grant = 0.0;
+        }
+        // Waiting at the line while others keep coming: ask again, more urgently (the
+        // rank counts urgency before the station id), so that no stream starves it.
+        if status == Status::Waiting && robot.motion.speed < STILL {
+            self.waited += dt;
+            if self.waited >= URGENCY_STEP {
+                self.waited = 0.0;
+                self.urgency = self.urgency.saturating_add(1);
+                let _ = lockstep.input(self.station, |core, now| core.cancel_crossing(now));
+                report.urgent_requests += 1;
             }
         }
         let status = lockstep.station(self.station).crossing_status();
@@ -451,8 +506,12 @@ fn obstacle_report(robot: &Robot, goods: &Body) -> Option<EventReport> {
     })
 }
 
+/// A path that starts further than this from its first lane starts by crossing over, m.
+const HOP: f64 = 0.1;
 /// Room a robot wants around the point where it joins the other lane, m.
 const LANDING_ROOM: f64 = 2.0;
+/// The same, from a robot that is moving, m.
+const LANDING_ROOM_MOVING: f64 = 6.0;
 
 /// Whether the robot can start `path`, which begins by crossing to another lane: no
 /// other robot near where it joins it.
@@ -462,9 +521,16 @@ pub(super) fn landing_clear(path: &Path, robot: &Robot, bodies: &[Body]) -> bool
     };
     let landing = path.pose(leg.start).0;
     bodies.iter().all(|body| {
+        // A moving robot may reach the landing while this one crosses over (2.5 m at
+        // 0.5 m/s² takes some 3 s): keep farther from those.
+        let room = if body.speed > STILL {
+            LANDING_ROOM_MOVING
+        } else {
+            LANDING_ROOM
+        };
         body.track_id == robot.track_id
             || body.class != ObjectClass::Iav
-            || (body.position - landing).norm() >= LANDING_ROOM + body.radius + robot.radius
+            || (body.position - landing).norm() >= room + body.radius + robot.radius
     })
 }
 

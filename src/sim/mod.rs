@@ -86,8 +86,11 @@ pub struct RunReport {
     pub conflict_zone_violations: u64,
     /// Robots that entered a conflict zone without a grant (the fail-safe rule broken).
     pub entered_without_grant: u64,
-    /// Robots that had not finished and had not moved for the last 10 s of the run.
+    /// Robots that had not finished and had not moved for the last 30 s of the run.
     pub deadlocks: u64,
+    /// The longest any robot stood still on its way (waiting at a line, behind another,
+    /// for a pedestrian), s.
+    pub longest_stand_s: f64,
     /// Tasks finished, over all robots.
     pub missions_completed: u64,
     /// Mean time a robot stood still holding at a stop line, per crossing, s.
@@ -104,6 +107,10 @@ pub struct RunReport {
     pub turned_back: u64,
     /// Goals skipped because no way led there.
     pub tasks_skipped: u64,
+    /// Grants given back because a robot waiting ahead kept them from being used.
+    pub grants_returned: u64,
+    /// Requests made again, more urgently, after 5 s of waiting at a stop line.
+    pub urgent_requests: u64,
     /// Messages published, over all kinds.
     pub messages: u64,
     /// Messages and encoded bytes, per kind.
@@ -145,8 +152,10 @@ pub enum SimError {
     },
 }
 
-/// A robot that has not moved for this long at the end of a run is deadlocked.
-const STUCK: f64 = 10.0;
+/// A robot that has not moved for this long at the end of a run is deadlocked: with
+/// requests growing more urgent every 5 s, no fair wait at a stop line lasts that long
+/// (`longest_stand_s` shows the long waits that did end).
+const STUCK: f64 = 30.0;
 const SUPERVISOR_ID: StationId = StationId(1000);
 
 /// Runs `scenario` under `policy`.
@@ -327,7 +336,10 @@ impl<'a> Run<'a> {
                 report.picture.stops.push(here);
             }
             (false, None) => driver.still_since = Some(t),
-            (true, Some(_)) => driver.still_since = None,
+            (true, Some(since)) => {
+                report.longest_stand_s = report.longest_stand_s.max(t - since);
+                driver.still_since = None;
+            }
             _ => {}
         }
         if !driver.done && robot.arrived() {
@@ -347,9 +359,21 @@ impl<'a> Run<'a> {
         let mut report = self.report;
         for (index, driver) in self.drivers.iter().enumerate() {
             if !driver.done {
-                report.distance_m += self.world.robots[index].motion.along;
+                let robot = &self.world.robots[index];
+                report.distance_m += robot.motion.along;
+                if let Some(since) = driver.still_since {
+                    report.longest_stand_s = report.longest_stand_s.max(t - since);
+                }
                 if driver.still_since.is_some_and(|since| t - since >= STUCK) {
                     report.deadlocks += 1;
+                    tracing::info!(
+                        robot = index,
+                        at = ?robot.path.pose(robot.motion.along),
+                        since = ?driver.still_since,
+                        crossing = driver.crossing,
+                        status = ?self.lockstep.station(driver.station).crossing_status(),
+                        "stuck at the end of the run"
+                    );
                 }
             }
         }
@@ -382,6 +406,7 @@ fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) -> RunReport 
         conflict_zone_violations: 0,
         entered_without_grant: 0,
         deadlocks: 0,
+        longest_stand_s: 0.0,
         missions_completed: 0,
         mean_intersection_wait_s: 0.0,
         stops: 0,
@@ -390,6 +415,8 @@ fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) -> RunReport 
         obstacle_alerts: 0,
         turned_back: 0,
         tasks_skipped: 0,
+        grants_returned: 0,
+        urgent_requests: 0,
         messages: 0,
         traffic: BTreeMap::new(),
         elapsed_s: 0.0,

@@ -516,7 +516,9 @@ impl Negotiator {
 
     fn rank_of(&self, priority: TaskPriority, urgency: Urgency, station: StationId) -> Rank {
         match self.config.policy {
-            Policy::StrongCooperation => (Reverse(0), Reverse(0), station),
+            // Task priorities do not count; urgency, how long a vehicle has had to wait,
+            // does, so that a stream of better-ranked vehicles cannot starve it.
+            Policy::StrongCooperation => (Reverse(0), Reverse(urgency.0), station),
             _ => (Reverse(priority.0), Reverse(urgency.0), station),
         }
     }

@@ -259,6 +259,25 @@ fn under_strong_cooperation_priorities_do_not_count() {
 }
 
 #[test]
+fn under_strong_cooperation_urgency_counts_before_the_station_id() {
+    // Urgency is how long a vehicle has waited: it must lift a high id over a low one, or
+    // a stream of low ids would starve it.
+    let config = NegotiationConfig::new(Policy::StrongCooperation);
+    let mut site = Site::new(&[1, 2], &config);
+    let urgent = CrossingRequest {
+        urgency: Urgency(3),
+        ..ask(2, Direction::Straight, 0)
+    };
+    let requests = [ask(0, Direction::Left, 9), urgent];
+    site.request(0, requests[0]);
+    site.request(1, requests[1]);
+    site.run_until(3_000);
+    let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
+    assert_eq!(order, [1, 0]);
+    site.assert_exclusive(&requests, &ConflictTable::All);
+}
+
+#[test]
 fn four_robots_from_four_arms_all_cross_and_never_two_conflicting_inside() {
     let config = NegotiationConfig {
         default_conflicts: ConflictTable::four_way(),
