@@ -224,6 +224,29 @@ async fn goods_are_passed_or_turned_back_from_and_pedestrians_let_by() {
     }
 }
 
+#[tokio::test]
+async fn robots_on_a_grid_share_its_intersections_safely() {
+    let scenario = scenario::by_name("grid", Some(24)).expect("a valid built-in scenario");
+    assert_eq!(scenario.robots.len(), 24);
+    assert!(
+        scenario.map.intersections().len() >= 9,
+        "a 4 × 4 grid at least"
+    );
+    for policy in COOPERATIVE {
+        let options = SimOptions {
+            duration: Duration::from_secs(60),
+            ..SimOptions::default()
+        };
+        let report = run(&scenario, policy, &options).await.expect("a run");
+        let summary = brief(&report);
+        assert_eq!(report.collisions, 0, "{policy:?}: {summary}");
+        assert_eq!(report.conflict_zone_violations, 0, "{policy:?}: {summary}");
+        assert_eq!(report.entered_without_grant, 0, "{policy:?}: {summary}");
+        assert_eq!(report.deadlocks, 0, "{policy:?}: {summary}");
+        assert!(report.missions_completed >= 24, "{policy:?}: {summary}");
+    }
+}
+
 /// A report's counts, without the picture.
 fn brief(report: &RunReport) -> String {
     format!(

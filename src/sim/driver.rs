@@ -305,6 +305,7 @@ impl Driver {
     #[allow(clippy::too_many_arguments)]
     pub(super) fn drive(
         &mut self,
+        map: &Map,
         robot: &Robot,
         bodies: &[Body],
         seen: &[Detection],
@@ -315,18 +316,21 @@ impl Driver {
         report: &mut RunReport,
     ) -> Command {
         let mut command = self.cross(robot, bodies, policy, priority, dt, lockstep, report);
-        // Crossing over to the other lane (turning round): only when no robot is near
-        // where it joins it.
+        // Crossing over to the other lane (turning round), slowly, so that it can stop
+        // short of that lane for as long as it has not reached it: it goes on only while
+        // no robot is near where it joins the lane, nor coming up the lane.
         let along = robot.motion.along;
-        if robot
-            .path
-            .legs()
-            .first()
-            .is_some_and(|leg| along < leg.start && leg.start > HOP)
-            && robot.motion.speed < STILL
-            && !landing_clear(&robot.path, robot, bodies)
+        if let Some(leg) = robot.path.legs().first()
+            && along < leg.start
+            && leg.start > HOP
         {
-            command.hold_at = Some(along);
+            command.speed_cap = Some(command.speed_cap.map_or(SLOW_SPEED, |c| c.min(SLOW_SPEED)));
+            let width = map.lane(leg.lane).width;
+            let reach = width / 2.0 + robot.radius + STOPPING_AT_SLOW;
+            if leg.start - along > reach && !landing_clear(&robot.path, robot, bodies, width) {
+                command.hold_at = Some(along);
+                tracing::trace!(station = self.station, landing = ?robot.path.pose(leg.start).0, "waits to cross over");
+            }
         }
         match self.advice {
             Advice::Proceed => {}
@@ -406,7 +410,19 @@ impl Driver {
             .collect();
         let head = free_distance(&robot.path, along, robot.radius, &robots, REQUEST_DISTANCE)
             .is_none_or(|free| along + free + FOLLOWING_GAP >= crossing.stop_line);
-        if idle && head && along >= crossing.stop_line - REQUEST_DISTANCE {
+        // Nor while a robot stands just past the zone, where it would have to stop: a robot
+        // held inside the zone blocks everyone else's way (gridlock).
+        let standing: Vec<Body> = robots.iter().filter(|b| b.speed < STILL).copied().collect();
+        let exit_room = 2.0 * robot.radius + FOLLOWING_GAP;
+        let box_clear = free_distance(
+            &robot.path,
+            crossing.zone_start,
+            robot.radius,
+            &standing,
+            crossing.zone_end - crossing.zone_start + exit_room,
+        )
+        .is_none();
+        if idle && head && box_clear && along >= crossing.stop_line - REQUEST_DISTANCE {
             let seconds = (crossing.stop_line - along).max(0.0) / robot.limits.max_speed;
             if let Ok(eta) = Eta::from_seconds(seconds).or_else(|_| Eta::new(0)) {
                 let request = CrossingRequest {
@@ -506,31 +522,42 @@ fn obstacle_report(robot: &Robot, goods: &Body) -> Option<EventReport> {
     })
 }
 
+/// How far a robot at the slow speed needs to stop (0.5 m/s at 1 m/s²), m.
+const STOPPING_AT_SLOW: f64 = 0.15;
 /// A path that starts further than this from its first lane starts by crossing over, m.
 const HOP: f64 = 0.1;
-/// Room a robot wants around the point where it joins the other lane, m.
-const LANDING_ROOM: f64 = 2.0;
-/// The same, from a robot that is moving, m.
-const LANDING_ROOM_MOVING: f64 = 6.0;
+/// Room a robot wants ahead of the point where it joins the other lane (the radar keeps
+/// the gap from there), m.
+const LANDING_ROOM: f64 = FOLLOWING_GAP;
+/// The same, behind the landing in that lane: a robot there may drive up while this one
+/// crosses over (2.5 m from rest at 0.5 m/s² takes some 3 s), m.
+const LANDING_ROOM_UPSTREAM: f64 = 6.0;
 
-/// Whether the robot can start `path`, which begins by crossing to another lane: no
-/// other robot near where it joins it.
-pub(super) fn landing_clear(path: &Path, robot: &Robot, bodies: &[Body]) -> bool {
+/// Whether the robot can go on crossing over to the first lane of `path` (of width
+/// `width`): no robot in that lane near where it joins it, nor coming up the lane towards
+/// it (which could reach the landing while it crosses over; standing robots included, as
+/// they may start). Robots in other lanes, such as one waiting behind it, do not count.
+pub(super) fn landing_clear(path: &Path, robot: &Robot, bodies: &[Body], width: f64) -> bool {
     let Some(leg) = path.legs().first() else {
         return true;
     };
     let landing = path.pose(leg.start).0;
+    // Just past the vertex: the lane's heading, not the crossing-over's.
+    let heading = path.pose((leg.start + 1e-3).min(leg.end)).1;
+    let along_lane = nalgebra::Vector2::new(heading.cos(), heading.sin());
+    let across_lane = nalgebra::Vector2::new(-heading.sin(), heading.cos());
     bodies.iter().all(|body| {
-        // A moving robot may reach the landing while this one crosses over (2.5 m at
-        // 0.5 m/s² takes some 3 s): keep farther from those.
-        let room = if body.speed > STILL {
-            LANDING_ROOM_MOVING
+        let offset = body.position - landing;
+        let in_lane = offset.dot(&across_lane).abs() < width / 2.0 + body.radius;
+        let room = if offset.dot(&along_lane) < 0.0 {
+            LANDING_ROOM_UPSTREAM
         } else {
             LANDING_ROOM
         };
         body.track_id == robot.track_id
             || body.class != ObjectClass::Iav
-            || (body.position - landing).norm() >= room + body.radius + robot.radius
+            || !in_lane
+            || offset.norm() >= room + body.radius + robot.radius
     })
 }
 

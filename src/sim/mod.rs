@@ -288,6 +288,7 @@ impl<'a> Run<'a> {
             driver.replan_if_needed(map, robot, status, &mut self.report);
             let priority = self.scenario.robots[index].priority;
             commands.push(driver.drive(
+                map,
                 robot,
                 &bodies,
                 &seen,
