@@ -153,10 +153,32 @@ fn bad_arguments_are_refused_clearly() {
             &["crossroads", "--robots", "5"][..],
             "crossroads takes 1 to 4 robots, not 5",
         ),
+        (&["no-such.json"][..], "no-such.json: No such file"),
+        (
+            &["scenarios/cross-dock.json", "--robots", "3"][..],
+            "--robots is for built-in scenarios",
+        ),
     ] {
         let output = coop_sim(args);
         assert!(!output.status.success(), "{args:?}");
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert!(stderr.contains(message), "{args:?}: {stderr}");
     }
+}
+
+#[test]
+fn a_scenario_file_runs_like_a_built_in() {
+    let out = out_dir("file");
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/cross-dock.json");
+    let output = coop_sim_into(&out, &[file, "--policy", "priority", "--duration", "30"]);
+    assert!(output.status.success(), "{output:?}");
+    let rows = rows(&output.stdout);
+    assert_eq!(rows.len(), 1, "{rows:?}");
+    assert_eq!(
+        (rows[0].1, rows[0].2),
+        (0, 0),
+        "no collision, no violation: {rows:?}"
+    );
+    assert!(out.join("cross-dock-priority.svg").exists());
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -7,14 +7,15 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 use coop::codec::CodecId;
-use coop::sim::{RunReport, SimOptions, SimPolicy, run, scenario};
+use coop::sim::{RunReport, SimOptions, SimPolicy, run_watched, scenario};
 use coop::transport::memory::{Loss, Netem};
 
 use super::{CliError, codec_of};
 
 #[derive(Debug, Args)]
 pub(super) struct SimArgs {
-    /// The scenario (built in: bahnes, crossroads, deadlock, obstacles, grid).
+    /// The scenario: built in (bahnes, crossroads, deadlock, obstacles, grid) or a JSON
+    /// file (docs/sim.md).
     #[arg(default_value = "bahnes")]
     scenario: String,
     /// How many robots, for the scenarios that let it vary (bahnes, grid; the first N
@@ -75,8 +76,19 @@ impl PolicyArg {
 
 pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), CliError> {
     codec_of(args.codec)?;
-    let scenario = scenario::by_name(&args.scenario, args.robots)
-        .map_err(|error| CliError::Sim(error.to_string()))?;
+    // A file if there is one by that name (or it looks like one), else a built-in.
+    let path = std::path::Path::new(&args.scenario);
+    let scenario = if path.exists() || args.scenario.ends_with(".json") {
+        if args.robots.is_some() {
+            return Err(CliError::Sim(
+                "--robots is for built-in scenarios; a file lists its robots".to_owned(),
+            ));
+        }
+        coop::sim::file::load(path).map_err(|error| CliError::Sim(error.to_string()))?
+    } else {
+        scenario::by_name(&args.scenario, args.robots)
+            .map_err(|error| CliError::Sim(error.to_string()))?
+    };
     if !(0.0..=1.0).contains(&args.loss) || args.seeds == 0 || args.duration == 0 {
         return Err(CliError::Sim(
             "--loss must be within 0..=1, --seeds and --duration above 0".to_owned(),
@@ -120,9 +132,18 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
                 codec: args.codec,
                 ..SimOptions::default()
             };
+            let label = format!(
+                "{} {} seed {seed}",
+                scenario.name,
+                format!("{policy:?}").to_lowercase()
+            );
+            let mut bar = Progress::new(label);
             let report = runtime
-                .block_on(run(&scenario, policy, &options))
+                .block_on(run_watched(&scenario, policy, &options, |done| {
+                    bar.show(done)
+                }))
                 .map_err(|error| CliError::Sim(error.to_string()))?;
+            bar.clear();
             write_line(&mut out, &report)?;
             runs.push(run_json(&report));
             if seed == args.seed {
@@ -210,4 +231,53 @@ fn write_line(out: &mut impl Write, report: &RunReport) -> std::io::Result<()> {
         report.traffic.values().map(|t| t.bytes).sum::<u64>(),
         report.elapsed_s
     )
+}
+
+/// A progress bar on stderr, drawn only when stderr is a terminal (never into a pipe or
+/// a log), and only for runs long enough to need it.
+struct Progress {
+    label: String,
+    terminal: bool,
+    started: std::time::Instant,
+    drawn: Option<usize>,
+}
+
+impl Progress {
+    /// Runs shorter than this are not worth a bar.
+    const AFTER: Duration = Duration::from_millis(500);
+    const WIDTH: usize = 30;
+
+    fn new(label: String) -> Self {
+        use std::io::IsTerminal;
+        Self {
+            label,
+            terminal: std::io::stderr().is_terminal(),
+            started: std::time::Instant::now(),
+            drawn: None,
+        }
+    }
+
+    fn show(&mut self, done: f64) {
+        if !self.terminal || self.started.elapsed() < Self::AFTER {
+            return;
+        }
+        let filled = ((done * Self::WIDTH as f64).round() as usize).min(Self::WIDTH);
+        if self.drawn == Some(filled) {
+            return;
+        }
+        self.drawn = Some(filled);
+        eprint!(
+            "\r[{}{}] {:>3.0}% {}",
+            "#".repeat(filled),
+            "-".repeat(Self::WIDTH - filled),
+            done * 100.0,
+            self.label
+        );
+    }
+
+    fn clear(&self) {
+        if self.drawn.is_some() {
+            eprint!("\r{}\r", " ".repeat(Self::WIDTH + 8 + self.label.len()));
+        }
+    }
 }

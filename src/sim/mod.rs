@@ -4,6 +4,7 @@
 //! it; the world counts what must never happen.
 
 mod driver;
+pub mod file;
 pub mod scenario;
 
 use std::collections::BTreeMap;
@@ -167,11 +168,32 @@ pub async fn run(
     policy: SimPolicy,
     options: &SimOptions,
 ) -> Result<RunReport, SimError> {
+    run_watched(scenario, policy, options, |_| {}).await
+}
+
+/// [`run`], telling `watch` how far it is (0 to 1 of `options.duration`) every simulated
+/// second: for a progress bar.
+///
+/// # Errors
+/// As [`run`].
+pub async fn run_watched(
+    scenario: &Scenario,
+    policy: SimPolicy,
+    options: &SimOptions,
+    mut watch: impl FnMut(f64),
+) -> Result<RunReport, SimError> {
     let mut run = Run::new(scenario, policy, options).await?;
-    let end = run.lockstep.now().plus(options.duration);
+    let start = run.lockstep.now();
+    let end = start.plus(options.duration);
+    let total = options.duration.as_secs_f64().max(f64::MIN_POSITIVE);
     while run.lockstep.now() < end && !run.drivers.iter().all(|driver| driver.done) {
         run.step(options.step);
+        let now = run.lockstep.now();
+        if now.millis().is_multiple_of(1000) {
+            watch((now.since(start).as_secs_f64() / total).min(1.0));
+        }
     }
+    watch(1.0);
     Ok(run.finish())
 }
 
