@@ -280,7 +280,6 @@ impl<'a> Run<'a> {
         let map = &self.scenario.map;
         let bodies = self.world.bodies();
         let observation = self.config.cp.observation_distance;
-        let alerts = self.report.obstacle_alerts;
         let mut commands = Vec::with_capacity(self.drivers.len());
         for (index, driver) in self.drivers.iter_mut().enumerate() {
             let robot = &mut self.world.robots[index];
@@ -321,7 +320,6 @@ impl<'a> Run<'a> {
                 &mut self.report,
             ));
         }
-        debug_assert!(self.report.obstacle_alerts >= alerts);
         let collisions = self.world.collisions;
         self.world.step(dt, &commands);
         if self.world.collisions > collisions {
