@@ -22,7 +22,7 @@ pub(super) struct SimArgs {
     /// of crossroads and deadlock).
     #[arg(long)]
     robots: Option<usize>,
-    /// The first seed of the network emulator.
+    /// The first seed: it drives the network emulator and where goods are scattered.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// How many seeds, from --seed on.
