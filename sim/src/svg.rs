@@ -41,7 +41,7 @@ const MARGIN: f64 = 2.0;
 pub fn render(map: &Map, picture: &Picture) -> String {
     let (min, max) = bounds(map, picture);
     let width = (max.x - min.x + 2.0 * MARGIN) * SCALE;
-    let height = (max.y - min.y + 2.0 * MARGIN) * SCALE + 44.0;
+    let height = (max.y - min.y + 2.0 * MARGIN) * SCALE + 58.0;
     // Site y grows upwards, SVG y downwards.
     let at = |point: Point2<f64>| {
         (
@@ -132,16 +132,19 @@ pub fn render(map: &Map, picture: &Picture) -> String {
             y - 6.0
         );
     }
-    let legend_y = height - 22.0;
-    let _ = writeln!(
-        svg,
-        r##"<text x="10" y="{legend_y:.0}" font-size="11" fill="#404040">lines: trajectories by group · circles: stops · red crosses: incidents · dashed squares: conflict zones</text>"##
-    );
-    let _ = writeln!(
-        svg,
-        r##"<text x="10" y="{:.0}" font-size="11" fill="#404040">brown discs: goods · orange triangles: alerts for goods that block a lane · green dots: where pedestrians walk</text>"##,
-        legend_y + 14.0
-    );
+    // Short lines, so that the legend fits the canvas of a small map too.
+    let legend = [
+        "lines: trajectories by group · circles: stops · red crosses: incidents",
+        "dashed squares: conflict zones · brown discs: goods",
+        "orange triangles: alerts for goods that block a lane · green dots: pedestrian walks",
+    ];
+    for (line, text) in legend.iter().enumerate() {
+        let y = height - 36.0 + 14.0 * line as f64;
+        let _ = writeln!(
+            svg,
+            r##"<text x="10" y="{y:.0}" font-size="11" fill="#404040">{text}</text>"##
+        );
+    }
     svg.push_str("</svg>\n");
     svg
 }
