@@ -158,6 +158,14 @@ fn bad_arguments_are_refused_clearly() {
             &["scenarios/cross-dock.json", "--robots", "3"][..],
             "--robots is for built-in scenarios",
         ),
+        (
+            &["crossroads", "--live", "--loss", "0.1"][..],
+            "--loss and --latency are for the emulated one",
+        ),
+        (
+            &["crossroads", "--live", "--latency", "20"][..],
+            "--loss and --latency are for the emulated one",
+        ),
     ] {
         let output = coop_sim(args);
         assert!(!output.status.success(), "{args:?}");
@@ -180,5 +188,37 @@ fn a_scenario_file_runs_like_a_built_in() {
         "no collision, no violation: {rows:?}"
     );
     assert!(out.join("cross-dock-priority.svg").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn live_runs_on_zenoh_peers_and_says_so_in_the_report() {
+    let out = out_dir("live");
+    let output = coop_sim_into(
+        &out,
+        &[
+            "crossroads",
+            "--robots",
+            "2",
+            "--policy",
+            "priority",
+            "--live",
+        ],
+    );
+    assert!(output.status.success(), "{output:?}");
+    let rows = rows(&output.stdout);
+    assert_eq!(
+        rows,
+        vec![("priority".to_owned(), 0, 0, 0, 2)],
+        "both robots cross, safely"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report.json"))
+            .expect("JSON");
+    assert_eq!(report["clock"], "wall");
+    assert!(
+        report["runs"][0]["messages"]["mcm"].as_u64() >= Some(2),
+        "{report}"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }

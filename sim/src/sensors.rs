@@ -55,11 +55,11 @@ pub fn lidar(own: &Body, others: &[Body], range: f64) -> Vec<Detection> {
 /// The radar ahead: how far along `path`, from `along`, the robot (of radius `own_radius`)
 /// can go before it touches one of `others`, looking `range` ahead. `None` if the way is
 /// free that far.
-pub fn free_distance(
+pub fn free_distance<'a>(
     path: &Path,
     along: f64,
     own_radius: f64,
-    others: &[Body],
+    others: impl IntoIterator<Item = &'a Body>,
     range: f64,
 ) -> Option<f64> {
     nearest_ahead(path, along, own_radius, others, range).map(|(distance, _)| distance)
@@ -67,15 +67,15 @@ pub fn free_distance(
 
 /// The radar's nearest echo: how far the robot can go, as [`free_distance`], and what is
 /// there.
-pub fn nearest_ahead(
+pub fn nearest_ahead<'a>(
     path: &Path,
     along: f64,
     own_radius: f64,
-    others: &[Body],
+    others: impl IntoIterator<Item = &'a Body>,
     range: f64,
 ) -> Option<(f64, Body)> {
     others
-        .iter()
+        .into_iter()
         .filter_map(|other| {
             let (at, lateral) =
                 path.project(other.position, along, along + range + other.radius)?;

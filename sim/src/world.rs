@@ -83,13 +83,9 @@ impl World {
         let bodies = self.bodies();
         for (index, robot) in self.robots.iter_mut().enumerate() {
             let command = commands.get(index).copied().unwrap_or_default();
-            let others: Vec<Body> = bodies
-                .iter()
-                .filter(|body| body.track_id != robot.track_id)
-                .copied()
-                .collect();
+            let others = bodies.iter().filter(|body| body.track_id != robot.track_id);
             let along = robot.motion.along;
-            let ahead = free_distance(&robot.path, along, robot.radius, &others, RADAR_RANGE)
+            let ahead = free_distance(&robot.path, along, robot.radius, others, RADAR_RANGE)
                 .map(|free| along + (free - FOLLOWING_GAP).max(0.0));
             let stop_at = [ahead, command.hold_at, Some(robot.path.length())]
                 .into_iter()

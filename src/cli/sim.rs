@@ -7,10 +7,25 @@ use std::time::Duration;
 
 use clap::{Args, ValueEnum};
 use coop::codec::CodecId;
+#[cfg(feature = "zenoh")]
+use coop::sim::run_live;
 use coop::sim::{RunReport, SimOptions, SimPolicy, run_watched, scenario};
 use coop::transport::memory::{Loss, Netem};
 
 use super::{CliError, codec_of};
+
+/// Without Zenoh there are no live peers.
+#[cfg(not(feature = "zenoh"))]
+async fn run_live(
+    _: &coop::sim::Scenario,
+    _: SimPolicy,
+    _: &SimOptions,
+    _: impl FnMut(f64),
+) -> Result<RunReport, coop::sim::SimError> {
+    Err(coop::sim::SimError::Live(
+        "this build has no Zenoh (feature `zenoh`)".to_owned(),
+    ))
+}
 
 #[derive(Debug, Args)]
 pub(super) struct SimArgs {
@@ -35,7 +50,7 @@ pub(super) struct SimArgs {
     #[arg(long, default_value_t = 0.0)]
     loss: f64,
     /// One-way latency of every link, ms.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = DEFAULT_LATENCY)]
     latency: u64,
     /// The longest a run may last, simulated seconds.
     #[arg(long, default_value_t = 120)]
@@ -46,7 +61,13 @@ pub(super) struct SimArgs {
     /// Where `report.json` goes.
     #[arg(long, default_value = "target/coop-sim")]
     out: PathBuf,
+    /// Every robot a real Zenoh peer on 127.0.0.1, on the wall clock (the network is the
+    /// machine's: --loss and --latency do not apply).
+    #[arg(long)]
+    live: bool,
 }
+
+const DEFAULT_LATENCY: u64 = 2;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum PolicyArg {
@@ -94,6 +115,12 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
             "--loss must be within 0..=1, --seeds and --duration above 0".to_owned(),
         ));
     }
+    if args.live && (args.loss > 0.0 || args.latency != DEFAULT_LATENCY) {
+        return Err(CliError::Sim(
+            "--live runs on the real loopback network: --loss and --latency are for the emulated one"
+                .to_owned(),
+        ));
+    }
     let netem = Netem {
         loss: if args.loss > 0.0 {
             Loss::Random(args.loss)
@@ -104,9 +131,15 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
     };
     let mut runs = Vec::new();
     let mut pictures = Vec::new();
-    let runtime = tokio::runtime::Builder::new_current_thread()
-        .build()
-        .map_err(CliError::Io)?;
+    // Zenoh sessions want worker threads; the virtual clock runs on this one.
+    let runtime = if args.live {
+        tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+    } else {
+        tokio::runtime::Builder::new_current_thread().build()
+    }
+    .map_err(CliError::Io)?;
     writeln!(
         out,
         "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>10} {:>6} {:>7} {:>9} {:>9} {:>9}",
@@ -138,11 +171,13 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
                 format!("{policy:?}").to_lowercase()
             );
             let mut bar = Progress::new(label);
-            let report = runtime
-                .block_on(run_watched(&scenario, policy, &options, |done| {
-                    bar.show(done)
-                }))
-                .map_err(|error| CliError::Sim(error.to_string()))?;
+            let watch = |done| bar.show(done);
+            let report = if args.live {
+                runtime.block_on(run_live(&scenario, policy, &options, watch))
+            } else {
+                runtime.block_on(run_watched(&scenario, policy, &options, watch))
+            }
+            .map_err(|error| CliError::Sim(error.to_string()))?;
             bar.clear();
             write_line(&mut out, &report)?;
             runs.push(run_json(&report));
@@ -154,7 +189,8 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
             }
         }
     }
-    let report = serde_json::json!({ "scenario": scenario.name, "runs": runs });
+    let clock = if args.live { "wall" } else { "virtual" };
+    let report = serde_json::json!({ "scenario": scenario.name, "clock": clock, "runs": runs });
     std::fs::create_dir_all(&args.out)?;
     let path = args.out.join("report.json");
     let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Sim(e.to_string()))?;

@@ -13,7 +13,7 @@ use coop_core::station::{Station as Core, StationEvent};
 use coop_core::units::Timestamp;
 use coop_transport::memory::MemoryBus;
 
-use super::RuntimeError;
+use super::{RuntimeError, Traffic};
 use crate::station::{Station, Subscription};
 
 /// One station of a [`Lockstep`] run.
@@ -27,25 +27,12 @@ struct Member {
     traffic: BTreeMap<MessageKind, Traffic>,
 }
 
-/// What the stations of a run sent of one kind of message.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Traffic {
-    /// Messages published.
-    pub messages: u64,
-    /// Their encoded size, in bytes.
-    pub bytes: u64,
-}
-
 impl Member {
     /// Publishes what the core has to send and keeps its events.
     fn flush(&mut self, now: Timestamp) {
         while let Some(outgoing) = self.core.poll_transmit() {
             match self.network.publish(&outgoing.message) {
-                Ok(size) => {
-                    let traffic = self.traffic.entry(outgoing.message.kind()).or_default();
-                    traffic.messages += 1;
-                    traffic.bytes += u64::try_from(size).unwrap_or(u64::MAX);
-                }
+                Ok(size) => Traffic::count(&mut self.traffic, &outgoing.message, size),
                 Err(_) => self.publish_failures += 1,
             }
         }
@@ -153,13 +140,7 @@ impl Lockstep {
 
     /// What the stations published so far, per kind of message.
     pub fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {
-        let mut total: BTreeMap<MessageKind, Traffic> = BTreeMap::new();
-        for (kind, traffic) in self.members.iter().flat_map(|m| &m.traffic) {
-            let sum = total.entry(*kind).or_default();
-            sum.messages += traffic.messages;
-            sum.bytes += traffic.bytes;
-        }
-        total
+        Traffic::sum(self.members.iter().map(|m| &m.traffic))
     }
 
     /// Messages the bus would not take, over all stations.

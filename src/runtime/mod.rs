@@ -33,6 +33,7 @@
 //! # }
 //! ```
 
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
@@ -40,7 +41,7 @@ use std::time::Duration;
 use coop_core::ids::RequestId;
 use coop_core::ids::{ActionId, StationId};
 use coop_core::keys::Selection;
-use coop_core::message::Motion;
+use coop_core::message::{Message, MessageKind, Motion};
 use coop_core::position::Position;
 use coop_core::services::cp::Detection;
 use coop_core::services::den::{DenError, EventReport};
@@ -52,7 +53,38 @@ use tokio::sync::{Notify, mpsc, oneshot};
 use crate::station::{Station, StationError};
 
 mod lockstep;
-pub use lockstep::{Lockstep, Traffic};
+pub use lockstep::Lockstep;
+
+/// What a station (or a run's stations) sent of one kind of message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Traffic {
+    /// Messages published.
+    pub messages: u64,
+    /// Their encoded size, in bytes.
+    pub bytes: u64,
+}
+
+impl Traffic {
+    /// Counts `message`, published in `size` bytes, in `tally`.
+    fn count(tally: &mut BTreeMap<MessageKind, Traffic>, message: &Message, size: usize) {
+        let traffic = tally.entry(message.kind()).or_default();
+        traffic.messages += 1;
+        traffic.bytes += u64::try_from(size).unwrap_or(u64::MAX);
+    }
+
+    /// The tallies of many stations added up.
+    pub fn sum<'a>(
+        tallies: impl IntoIterator<Item = &'a BTreeMap<MessageKind, Traffic>>,
+    ) -> BTreeMap<MessageKind, Traffic> {
+        let mut total: BTreeMap<MessageKind, Traffic> = BTreeMap::new();
+        for (kind, traffic) in tallies.into_iter().flatten() {
+            let sum = total.entry(*kind).or_default();
+            sum.messages += traffic.messages;
+            sum.bytes += traffic.bytes;
+        }
+        total
+    }
+}
 
 /// How many events wait for [`Runtime::next_event`]; more are dropped and counted (the
 /// current advice is always [`Runtime::advice`]).
@@ -97,6 +129,8 @@ pub struct Runtime {
 #[derive(Debug)]
 struct Shared {
     core: Mutex<Core>,
+    /// What the core published, per kind; taken under the core's lock.
+    traffic: Mutex<BTreeMap<MessageKind, Traffic>>,
     network: Station,
     /// Told when an input may have moved the core's next wake-up.
     rescheduled: Notify,
@@ -122,6 +156,7 @@ impl Runtime {
         let (events, receiver) = mpsc::channel(EVENT_QUEUE);
         let shared = Arc::new(Shared {
             core: Mutex::new(core),
+            traffic: Mutex::new(BTreeMap::new()),
             network,
             rescheduled: Notify::new(),
             events,
@@ -230,6 +265,18 @@ impl Runtime {
         self.shared.lock().advice()
     }
 
+    /// Any other input to the core station (see its `handle_*` methods), at the
+    /// transport's time now, under its lock: be quick. What it sends is published and its
+    /// events queued, as after the methods above.
+    pub fn input<R>(&self, handle: impl FnOnce(&mut Core, Timestamp) -> R) -> R {
+        self.shared.input(handle)
+    }
+
+    /// What the station published so far, per kind of message.
+    pub fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {
+        lock(&self.shared.traffic).clone()
+    }
+
     /// A look at the core station (its map, its event table) under its lock: be quick.
     pub fn inspect<R>(&self, look: impl FnOnce(&Core) -> R) -> R {
         look(&self.shared.lock())
@@ -292,11 +339,17 @@ impl Drop for Runtime {
     }
 }
 
+/// A lock of the runtime's: a panic under it (in an application's closure) left nothing
+/// half-changed that the next step could not handle, so go on.
+fn lock<T>(mutex: &Mutex<T>) -> MutexGuard<'_, T> {
+    mutex
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 impl Shared {
     fn lock(&self) -> MutexGuard<'_, Core> {
-        self.core
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner())
+        lock(&self.core)
     }
 
     fn now(&self) -> Timestamp {
@@ -318,10 +371,13 @@ impl Shared {
         let result = handle(&mut core, self.now());
         self.steps.fetch_add(1, Ordering::Relaxed);
         while let Some(outgoing) = core.poll_transmit() {
-            if let Err(error) = self.network.publish(&outgoing.message) {
-                let failures = self.publish_failures.fetch_add(1, Ordering::Relaxed) + 1;
-                if failures.is_power_of_two() {
-                    tracing::warn!(%error, failures, topic = ?outgoing.topic, "publish failed");
+            match self.network.publish(&outgoing.message) {
+                Ok(size) => Traffic::count(&mut lock(&self.traffic), &outgoing.message, size),
+                Err(error) => {
+                    let failures = self.publish_failures.fetch_add(1, Ordering::Relaxed) + 1;
+                    if failures.is_power_of_two() {
+                        tracing::warn!(%error, failures, topic = ?outgoing.topic, "publish failed");
+                    }
                 }
             }
         }

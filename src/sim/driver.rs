@@ -18,8 +18,8 @@ use coop_sim::sensors::{Body, free_distance, nearest_ahead};
 use coop_sim::world::{Command, FOLLOWING_GAP, RADAR_RANGE, Robot};
 use nalgebra::Point2;
 
+use super::fleet::Fleet;
 use super::{RunReport, SimPolicy, position};
-use crate::runtime::Lockstep;
 
 /// How far before its stop line a robot asks to cross, m.
 pub(super) const REQUEST_DISTANCE: f64 = 4.0;
@@ -35,6 +35,20 @@ const SWERVE: f64 = 1.5;
 const TURN_ROOM: f64 = 0.5;
 /// How long an obstacle alert stays valid: goods stay until someone moves them, s.
 const OBSTACLE_VALIDITY: u32 = 600;
+
+/// What every driver works with in one step of the world.
+pub(super) struct Step<'a, F> {
+    pub(super) map: &'a Map,
+    /// The goods among the bodies, as at the start of the step: what the radar sees standing that is not a robot.
+    pub(super) goods: &'a [Body],
+    /// The robots among them.
+    pub(super) robots: &'a [Body],
+    pub(super) policy: SimPolicy,
+    /// The step's length, s.
+    pub(super) dt: f64,
+    pub(super) fleet: &'a mut F,
+    pub(super) report: &'a mut RunReport,
+}
 
 /// One robot's driver.
 #[derive(Debug)]
@@ -80,13 +94,13 @@ const URGENCY_STEP: f64 = 5.0;
 const GRANT_PATIENCE: f64 = 1.0;
 
 impl Driver {
-    pub(super) fn new(station: usize, progress: Progress, done: bool) -> Self {
+    pub(super) fn new(station: usize, progress: Progress) -> Self {
         Self {
             station,
             progress,
             crossing: 0,
             inside: None,
-            done,
+            done: false,
             // Robots start at rest: that is not a halt.
             still_since: Some(0.0),
             waits: Vec::new(),
@@ -170,14 +184,11 @@ impl Driver {
 
     /// Plans again from where the robot is if a lane ahead became blocked, once it is
     /// between crossings (not asking, not inside): the new path may turn elsewhere.
-    pub(super) fn replan_if_needed(
-        &mut self,
-        map: &Map,
-        robot: &mut Robot,
-        status: Status,
-        report: &mut RunReport,
-    ) {
-        if !self.replan || self.inside.is_some() || status != Status::Idle {
+    pub(super) fn replan_if_needed(&mut self, robot: &mut Robot, step: &mut Step<'_, impl Fleet>) {
+        if !self.replan
+            || self.inside.is_some()
+            || step.fleet.crossing_status(self.station) != Status::Idle
+        {
             return;
         }
         self.replan = false;
@@ -190,7 +201,7 @@ impl Driver {
             return;
         }
         let here = robot.path.pose(along).0;
-        match self.plan(map, Start::Joining(here, leg.lane), report) {
+        match self.plan(step.map, Start::Joining(here, leg.lane), step.report) {
             Some(path) => {
                 tracing::debug!(station = self.station, ?here, from = ?leg.lane, legs = ?path.legs(), crossings = ?path.crossings(), "plans round a blocked lane");
                 self.follow(robot, path);
@@ -211,17 +222,11 @@ impl Driver {
     /// Deals with goods the radar sees ahead: swerves if the lane leaves room; otherwise
     /// raises an alert (once), marks the lane blocked, and turns back when it stands
     /// before them in that lane and the other half of the aisle is clear.
-    pub(super) fn mind_goods(
-        &mut self,
-        map: &Map,
-        robot: &mut Robot,
-        bodies: &[Body],
-        lockstep: &mut Lockstep,
-        report: &mut RunReport,
-    ) {
+    pub(super) fn mind_goods(&mut self, robot: &mut Robot, step: &mut Step<'_, impl Fleet>) {
+        let (map, report) = (step.map, &mut *step.report);
         let along = robot.motion.along;
-        let goods = goods_of(bodies);
-        let Some((_, body)) = nearest_ahead(&robot.path, along, robot.radius, &goods, RADAR_RANGE)
+        let Some((_, body)) =
+            nearest_ahead(&robot.path, along, robot.radius, step.goods, RADAR_RANGE)
         else {
             return;
         };
@@ -250,7 +255,8 @@ impl Driver {
                 && let Some(alert) = obstacle_report(robot, &body)
             {
                 self.reported.push(body.track_id);
-                lockstep.input(self.station, |core, now| core.trigger_event(now, alert));
+                step.fleet
+                    .input(self.station, |core, now| core.trigger_event(now, alert));
                 report.obstacle_alerts += 1;
             }
         }
@@ -291,8 +297,10 @@ impl Driver {
             return;
         };
         // A request for the crossing ahead is for a way it will not take now.
-        if lockstep.station(self.station).crossing_status() != Status::Idle {
-            let _ = lockstep.input(self.station, |core, now| core.cancel_crossing(now));
+        if step.fleet.crossing_status(self.station) != Status::Idle {
+            let _ = step
+                .fleet
+                .input(self.station, |core, now| core.cancel_crossing(now));
         }
         self.replan = false;
         tracing::debug!(station = self.station, ?here, start = ?path.pose(0.0), "turns back");
@@ -302,20 +310,14 @@ impl Driver {
 
     /// What the robot does this step at the next crossing of its path, and for the
     /// station's advice.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn drive(
         &mut self,
-        map: &Map,
         robot: &Robot,
-        bodies: &[Body],
         seen: &[Detection],
-        policy: SimPolicy,
         priority: u8,
-        dt: f64,
-        lockstep: &mut Lockstep,
-        report: &mut RunReport,
+        step: &mut Step<'_, impl Fleet>,
     ) -> Command {
-        let mut command = self.cross(robot, bodies, policy, priority, dt, lockstep, report);
+        let mut command = self.cross(robot, priority, step);
         // Crossing over to the other lane (turning round), slowly, so that it can stop
         // short of that lane for as long as it has not reached it: it goes on only while
         // no robot is near where it joins the lane, nor coming up the lane.
@@ -325,9 +327,9 @@ impl Driver {
             && leg.start > HOP
         {
             command.speed_cap = Some(command.speed_cap.map_or(SLOW_SPEED, |c| c.min(SLOW_SPEED)));
-            let width = map.lane(leg.lane).width;
+            let width = step.map.lane(leg.lane).width;
             let reach = width / 2.0 + robot.radius + STOPPING_AT_SLOW;
-            if leg.start - along > reach && !landing_clear(&robot.path, robot, bodies, width) {
+            if leg.start - along > reach && !landing_clear(&robot.path, robot, step.robots, width) {
                 command.hold_at = Some(along);
                 tracing::trace!(station = self.station, landing = ?robot.path.pose(leg.start).0, "waits to cross over");
             }
@@ -338,14 +340,17 @@ impl Driver {
             Advice::Stop => {
                 // Robots and goods are the radar's: it keeps the gap and the way. A person
                 // at risk who is walking in front may step into the way: stop.
-                let core = lockstep.station(self.station);
                 let heading = robot.path.pose(robot.motion.along).1;
                 let facing = nalgebra::Vector2::new(heading.cos(), heading.sin());
-                let stepping_in = core.cp().risks().any(|(track, sub_cause)| {
-                    sub_cause == SubCauseCode::InvolvingVulnerableUser
-                        && seen.iter().any(|d| {
-                            d.track_id == track && d.speed > STILL && d.offset.dot(&facing) > 0.0
-                        })
+                let stepping_in = step.fleet.look(self.station, |core| {
+                    core.cp().risks().any(|(track, sub_cause)| {
+                        sub_cause == SubCauseCode::InvolvingVulnerableUser
+                            && seen.iter().any(|d| {
+                                d.track_id == track
+                                    && d.speed > STILL
+                                    && d.offset.dot(&facing) > 0.0
+                            })
+                    })
                 });
                 if stepping_in {
                     command.hold_at = Some(robot.motion.along);
@@ -357,17 +362,8 @@ impl Driver {
         command
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn cross(
-        &mut self,
-        robot: &Robot,
-        bodies: &[Body],
-        policy: SimPolicy,
-        priority: u8,
-        dt: f64,
-        lockstep: &mut Lockstep,
-        report: &mut RunReport,
-    ) -> Command {
+    fn cross(&mut self, robot: &Robot, priority: u8, step: &mut Step<'_, impl Fleet>) -> Command {
+        let (policy, dt, fleet) = (step.policy, step.dt, &mut *step.fleet);
         let along = robot.motion.along;
         let Some(&crossing) = robot.path.crossings().get(self.crossing) else {
             return Command::default();
@@ -380,7 +376,7 @@ impl Driver {
             self.waits.push(std::mem::take(&mut self.wait));
             (self.urgency, self.waited) = (0, 0.0);
             if policy != SimPolicy::None {
-                let _ = lockstep.input(self.station, |core, now| core.exited_intersection(now));
+                let _ = fleet.input(self.station, |core, now| core.exited_intersection(now));
             }
             self.crossing += 1;
             self.inside = None;
@@ -389,10 +385,9 @@ impl Driver {
         if along >= crossing.zone_start && self.inside.is_none() {
             self.inside = Some(crossing);
             if policy != SimPolicy::None {
-                let entered =
-                    lockstep.input(self.station, |core, now| core.entered_intersection(now));
+                let entered = fleet.input(self.station, |core, now| core.entered_intersection(now));
                 if entered.is_err() {
-                    report.entered_without_grant += 1;
+                    step.report.entered_without_grant += 1;
                 }
             }
         }
@@ -402,23 +397,18 @@ impl Driver {
         // Its station is idle between one crossing's CLEARED and the next request. It asks
         // at the head of its queue only: a grant behind a robot still waiting at the line
         // could not be used, and would hold that robot up (head-of-line deadlock).
-        let idle = lockstep.station(self.station).crossing_status() == Status::Idle;
-        let robots: Vec<Body> = bodies
-            .iter()
-            .filter(|b| b.class == ObjectClass::Iav && b.track_id != robot.track_id)
-            .copied()
-            .collect();
-        let head = free_distance(&robot.path, along, robot.radius, &robots, REQUEST_DISTANCE)
+        let idle = fleet.crossing_status(self.station) == Status::Idle;
+        let others = || step.robots.iter().filter(|b| b.track_id != robot.track_id);
+        let head = free_distance(&robot.path, along, robot.radius, others(), REQUEST_DISTANCE)
             .is_none_or(|free| along + free + FOLLOWING_GAP >= crossing.stop_line);
         // Nor while a robot stands just past the zone, where it would have to stop: a robot
         // held inside the zone blocks everyone else's way (gridlock).
-        let standing: Vec<Body> = robots.iter().filter(|b| b.speed < STILL).copied().collect();
         let exit_room = 2.0 * robot.radius + FOLLOWING_GAP;
         let box_clear = free_distance(
             &robot.path,
             crossing.zone_start,
             robot.radius,
-            &standing,
+            others().filter(|b| b.speed < STILL),
             crossing.zone_end - crossing.zone_start + exit_room,
         )
         .is_none();
@@ -432,20 +422,20 @@ impl Driver {
                     eta,
                 };
                 // Idle, so never `Busy`.
-                let _ = lockstep.input(self.station, |core, now| {
+                let _ = fleet.input(self.station, |core, now| {
                     core.request_crossing(now, request)
                 });
             }
         }
-        let status = lockstep.station(self.station).crossing_status();
+        let status = fleet.crossing_status(self.station);
         // A grant it cannot use holds up the robot ahead, which waits for it: give it
         // back and ask again at the head of the queue.
         if status == Status::Granted && !head && robot.motion.speed < STILL {
             self.blocked_grant += dt;
             if self.blocked_grant >= GRANT_PATIENCE {
                 self.blocked_grant = 0.0;
-                let _ = lockstep.input(self.station, |core, now| core.cancel_crossing(now));
-                report.grants_returned += 1;
+                let _ = fleet.input(self.station, |core, now| core.cancel_crossing(now));
+                step.report.grants_returned += 1;
             }
         } else {
             self.blocked_grant = 0.0;
@@ -457,11 +447,11 @@ impl Driver {
             if self.waited >= URGENCY_STEP {
                 self.waited = 0.0;
                 self.urgency = self.urgency.saturating_add(1);
-                let _ = lockstep.input(self.station, |core, now| core.cancel_crossing(now));
-                report.urgent_requests += 1;
+                let _ = fleet.input(self.station, |core, now| core.cancel_crossing(now));
+                step.report.urgent_requests += 1;
             }
         }
-        let status = lockstep.station(self.station).crossing_status();
+        let status = fleet.crossing_status(self.station);
         if matches!(status, Status::Granted | Status::Crossing) {
             return Command::default();
         }
@@ -561,11 +551,11 @@ pub(super) fn landing_clear(path: &Path, robot: &Robot, bodies: &[Body], width: 
     })
 }
 
-/// The goods a robot's radar can see: what stands still and is not a robot.
-pub(super) fn goods_of(bodies: &[Body]) -> Vec<Body> {
+/// The bodies of `class` among `bodies`.
+pub(super) fn of_class(bodies: &[Body], class: ObjectClass) -> Vec<Body> {
     bodies
         .iter()
-        .filter(|body| body.class == ObjectClass::Object)
+        .filter(|body| body.class == class)
         .copied()
         .collect()
 }

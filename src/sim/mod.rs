@@ -5,20 +5,23 @@
 
 mod driver;
 pub mod file;
+mod fleet;
+#[cfg(feature = "zenoh")]
+mod live;
 pub mod scenario;
 
 use std::collections::BTreeMap;
 use std::time::Duration;
 
 use coop_codecs::CodecId;
-use coop_core::codes::StationType;
+use coop_core::codes::{ObjectClass, StationType};
 use coop_core::ids::{IntersectionId, StationId};
 use coop_core::message::{MessageKind, Motion};
 use coop_core::position::Position;
 use coop_core::random::SplitMix64;
 use coop_core::services::negotiation::{NegotiationConfig, Policy};
 use coop_core::station::{Station as Core, StationConfig};
-use coop_core::units::{Acceleration, Heading, Speed, YawRate};
+use coop_core::units::{Acceleration, Heading, Speed, Timestamp, YawRate};
 use coop_sim::map::{LaneId, NodeId};
 use coop_sim::mission::Progress;
 use coop_sim::obstacles::scatter_goods;
@@ -32,6 +35,7 @@ use nalgebra::Point2;
 use crate::runtime::{Lockstep, RuntimeError, Traffic};
 pub use coop_sim::{map, mission, motion, obstacles, path, sensors, site, svg, world};
 use driver::{Driver, STILL, Start};
+use fleet::Fleet;
 pub use scenario::{RobotSpec, Scenario, ScenarioError};
 
 /// Who decides at intersections in a run.
@@ -143,6 +147,9 @@ pub enum SimError {
         /// What is wrong with it.
         reason: String,
     },
+    /// The Zenoh peers of a live run.
+    #[error("live run: {0}")]
+    Live(String),
     /// A robot's goal cannot be reached.
     #[error("robot {robot}: {source}")]
     Unreachable {
@@ -180,29 +187,70 @@ pub async fn run_watched(
     scenario: &Scenario,
     policy: SimPolicy,
     options: &SimOptions,
+    watch: impl FnMut(f64),
+) -> Result<RunReport, SimError> {
+    let bus = MemoryBus::new(options.netem, options.seed)?;
+    let fleet = Lockstep::new(bus, &scenario.name, options.codec);
+    drive(scenario, policy, options, fleet, watch).await
+}
+
+/// Runs `scenario` under `policy` on the wall clock, every robot (and supervisor beacon) a
+/// real Zenoh peer on 127.0.0.1 with its own core station and tokio runtime driver; the
+/// network is the machine's loopback, so `options.netem` and `options.seed`'s network
+/// draws do not apply (the seed still places the goods). Not deterministic: messages
+/// arrive when they do. Call it inside a multi-threaded tokio runtime.
+///
+/// # Errors
+/// As [`run`], and [`SimError::Live`] when the peers cannot be opened, do not find each
+/// other within 10 s, or do not close.
+#[cfg(feature = "zenoh")]
+pub async fn run_live(
+    scenario: &Scenario,
+    policy: SimPolicy,
+    options: &SimOptions,
+    watch: impl FnMut(f64),
+) -> Result<RunReport, SimError> {
+    let fleet = live::Live::new(&scenario.name, options.codec);
+    drive(scenario, policy, options, fleet, watch).await
+}
+
+/// Steps the world and `fleet` until every robot is done or the time is up.
+async fn drive(
+    scenario: &Scenario,
+    policy: SimPolicy,
+    options: &SimOptions,
+    fleet: impl Fleet,
     mut watch: impl FnMut(f64),
 ) -> Result<RunReport, SimError> {
-    let mut run = Run::new(scenario, policy, options).await?;
-    let start = run.lockstep.now();
-    let end = start.plus(options.duration);
+    let mut run = Run::new(scenario, policy, options, fleet).await?;
+    run.fleet.ready().await?;
+    run.start = run.fleet.now();
     let total = options.duration.as_secs_f64().max(f64::MIN_POSITIVE);
-    while run.lockstep.now() < end && !run.drivers.iter().all(|driver| driver.done) {
-        run.step(options.step);
-        let now = run.lockstep.now();
-        if now.millis().is_multiple_of(1000) {
-            watch((now.since(start).as_secs_f64() / total).min(1.0));
+    let mut second = 0;
+    while run.elapsed() < options.duration && !run.drivers.iter().all(|driver| driver.done) {
+        run.step(options.step).await;
+        let elapsed = run.elapsed();
+        if elapsed.as_secs() > second {
+            second = elapsed.as_secs();
+            watch((elapsed.as_secs_f64() / total).min(1.0));
         }
     }
     watch(1.0);
-    Ok(run.finish())
+    run.finish().await
 }
 
 /// A run under way.
-struct Run<'a> {
+struct Run<'a, F> {
     scenario: &'a Scenario,
     policy: SimPolicy,
     config: StationConfig,
-    lockstep: Lockstep,
+    fleet: F,
+    /// When the run started, on the fleet's clock.
+    start: Timestamp,
+    /// When the last step started.
+    last_step: Option<Timestamp>,
+    /// When trajectories last got a point, s into the run.
+    last_point: Option<f64>,
     world: World,
     drivers: Vec<Driver>,
     /// Pairs of robots now inside one zone with conflicting maneuvers.
@@ -210,15 +258,14 @@ struct Run<'a> {
     report: RunReport,
 }
 
-impl<'a> Run<'a> {
+impl<'a, F: Fleet> Run<'a, F> {
     async fn new(
         scenario: &'a Scenario,
         policy: SimPolicy,
         options: &SimOptions,
+        mut fleet: F,
     ) -> Result<Self, SimError> {
         let map = &scenario.map;
-        let bus = MemoryBus::new(options.netem, options.seed)?;
-        let mut lockstep = Lockstep::new(bus, &scenario.name, options.codec);
         let config = station_config(scenario, policy);
         let mut report = empty_report(scenario, policy, options.seed);
         let mut world = World::default();
@@ -232,8 +279,8 @@ impl<'a> Run<'a> {
             check_robot(map, index, spec)?;
             let id = StationId(u32::try_from(index + 1).unwrap_or(u32::MAX));
             let core = Core::new(config.clone(), id, StationType::Iav)?;
-            let station = lockstep.add(core, StationType::Iav).await?;
-            let mut driver = Driver::new(station, Progress::new(spec.mission.clone()), false);
+            let station = fleet.add(core, StationType::Iav).await?;
+            let mut driver = Driver::new(station, Progress::new(spec.mission.clone()));
             let path = driver.plan(map, Start::At(spec.start, None), &mut report);
             driver.done = path.is_none();
             world.robots.push(Robot {
@@ -249,9 +296,9 @@ impl<'a> Run<'a> {
             for intersection in map.intersections() {
                 let id = supervisor_of(intersection.id);
                 let core = Core::new(config.clone(), id, StationType::Beacon)?;
-                let station = lockstep.add(core, StationType::Beacon).await?;
+                let station = fleet.add(core, StationType::Beacon).await?;
                 let centre = position(map.waypoint(intersection.node));
-                lockstep.input(station, |core, now| core.handle_pose(now, centre, None));
+                fleet.input(station, |core, now| core.handle_pose(now, centre, None));
             }
         }
         report.picture.goods = world
@@ -260,11 +307,15 @@ impl<'a> Run<'a> {
             .map(|b| (b.position, b.radius))
             .collect();
         report.picture.walks = world.walkers.iter().map(|w| (w.from, w.to)).collect();
+        let start = fleet.now();
         Ok(Self {
             scenario,
             policy,
             config,
-            lockstep,
+            fleet,
+            start,
+            last_step: None,
+            last_point: None,
             world,
             drivers,
             in_conflict: Vec::new(),
@@ -272,13 +323,38 @@ impl<'a> Run<'a> {
         })
     }
 
+    /// How long the run has lasted, on the fleet's clock.
+    fn elapsed(&self) -> Duration {
+        self.fleet.now().since(self.start)
+    }
+
     /// One step of the world, then of the network up to its end.
-    fn step(&mut self, step: Duration) {
-        let now = self.lockstep.now();
-        let t = seconds(now);
-        let dt = step.as_secs_f64();
-        let map = &self.scenario.map;
+    async fn step(&mut self, step: Duration) {
+        let now = self.fleet.now();
+        let t = now.since(self.start).as_secs_f64();
+        // On the wall clock a step may start late: the world moves as far as time did, but
+        // never so far at once that robots would jump through each other.
+        let dt = self
+            .last_step
+            .map_or(step, |last| now.since(last).min(4 * step));
+        let dt = dt.as_secs_f64();
+        self.last_step = Some(now);
+        let record = self.last_point.is_none_or(|last| t - last >= 0.5 - 1e-6);
+        if record {
+            self.last_point = Some(t);
+        }
         let bodies = self.world.bodies();
+        let goods = driver::of_class(&bodies, ObjectClass::Object);
+        let robots = driver::of_class(&bodies, ObjectClass::Iav);
+        let mut context = driver::Step {
+            map: &self.scenario.map,
+            goods: &goods,
+            robots: &robots,
+            policy: self.policy,
+            dt,
+            fleet: &mut self.fleet,
+            report: &mut self.report,
+        };
         let observation = self.config.cp.observation_distance;
         let mut commands = Vec::with_capacity(self.drivers.len());
         for (index, driver) in self.drivers.iter_mut().enumerate() {
@@ -286,13 +362,13 @@ impl<'a> Run<'a> {
             let (point, heading) = robot.path.pose(robot.motion.along);
             let pose = (position(point), motion(heading, robot.motion.speed));
             let seen = lidar(&robot.body(), &bodies, observation);
-            self.lockstep.input(driver.station, |core, now| {
+            context.fleet.input(driver.station, |core, now| {
                 core.handle_pose(now, pose.0, pose.1);
                 // A detection the core refuses is counted there; the rest is used.
                 let _ = core.handle_scan(now, &seen);
             });
-            let events = self.lockstep.take_events(driver.station);
-            driver.listen(map, events.into_iter().map(|(_, event)| event).collect());
+            let events = context.fleet.take_events(driver.station);
+            driver.listen(context.map, events);
             if driver.done {
                 commands.push(Command {
                     hold_at: Some(robot.motion.along),
@@ -300,25 +376,14 @@ impl<'a> Run<'a> {
                 });
                 continue;
             }
-            let before = self.report.obstacle_alerts;
-            driver.mind_goods(map, robot, &bodies, &mut self.lockstep, &mut self.report);
-            if self.report.obstacle_alerts > before {
-                self.report.picture.alerts.push(point);
+            let before = context.report.obstacle_alerts;
+            driver.mind_goods(robot, &mut context);
+            if context.report.obstacle_alerts > before {
+                context.report.picture.alerts.push(point);
             }
-            let status = self.lockstep.station(driver.station).crossing_status();
-            driver.replan_if_needed(map, robot, status, &mut self.report);
+            driver.replan_if_needed(robot, &mut context);
             let priority = self.scenario.robots[index].priority;
-            commands.push(driver.drive(
-                map,
-                robot,
-                &bodies,
-                &seen,
-                self.policy,
-                priority,
-                dt,
-                &mut self.lockstep,
-                &mut self.report,
-            ));
+            commands.push(driver.drive(robot, &seen, priority, &mut context));
         }
         let collisions = self.world.collisions;
         self.world.step(dt, &commands);
@@ -326,7 +391,7 @@ impl<'a> Run<'a> {
             self.report.picture.incidents.extend(touching(&self.world));
         }
         for index in 0..self.drivers.len() {
-            self.after_step(index, now.millis(), t);
+            self.after_step(index, record, t);
         }
         count_conflicts(
             &self.world,
@@ -335,17 +400,18 @@ impl<'a> Run<'a> {
             &mut self.in_conflict,
             &mut self.report,
         );
-        self.lockstep.run_until(now.plus(step));
+        self.fleet.advance(step).await;
     }
 
-    /// Records robot `index`'s step and starts its next task when it has arrived.
-    fn after_step(&mut self, index: usize, millis: u64, t: f64) {
+    /// Records robot `index`'s step (a trajectory point if `record`) and starts its next
+    /// task when it has arrived; `t`: seconds into the run.
+    fn after_step(&mut self, index: usize, record: bool, t: f64) {
         let driver = &mut self.drivers[index];
         let robot = &mut self.world.robots[index];
         let report = &mut self.report;
         let here = robot.path.pose(robot.motion.along).0;
         // A point every 0.5 s draws a smooth enough line.
-        if millis.is_multiple_of(500) && !driver.done {
+        if record && !driver.done {
             report.picture.trajectories[index].1.push(here);
         }
         let moved = robot.motion.speed >= STILL;
@@ -375,8 +441,8 @@ impl<'a> Run<'a> {
         }
     }
 
-    fn finish(mut self) -> RunReport {
-        let t = seconds(self.lockstep.now());
+    async fn finish(mut self) -> Result<RunReport, SimError> {
+        let t = self.elapsed().as_secs_f64();
         let mut report = self.report;
         for (index, driver) in self.drivers.iter().enumerate() {
             if !driver.done {
@@ -392,7 +458,7 @@ impl<'a> Run<'a> {
                         at = ?robot.path.pose(robot.motion.along),
                         since = ?driver.still_since,
                         crossing = driver.crossing,
-                        status = ?self.lockstep.station(driver.station).crossing_status(),
+                        status = ?self.fleet.crossing_status(driver.station),
                         "stuck at the end of the run"
                     );
                 }
@@ -407,15 +473,12 @@ impl<'a> Run<'a> {
             report.mean_intersection_wait_s = waits.iter().sum::<f64>() / waits.len() as f64;
         }
         report.collisions = self.world.collisions;
-        report.messages = self.lockstep.bus().stats().published;
-        report.traffic = self.lockstep.traffic();
+        report.messages = self.fleet.published();
+        report.traffic = self.fleet.traffic();
         report.elapsed_s = t;
-        report
+        self.fleet.close().await?;
+        Ok(report)
     }
-}
-
-fn seconds(time: coop_core::units::Timestamp) -> f64 {
-    time.millis() as f64 / 1000.0
 }
 
 /// A report with nothing counted yet.

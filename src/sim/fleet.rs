@@ -1,0 +1,99 @@
+//! The stations of a run and the clock they keep, behind one trait so that the same run
+//! drives them on the virtual clock ([`Lockstep`], deterministic) or as real Zenoh peers on
+//! the wall clock (`live.rs`).
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use coop_core::codes::StationType;
+use coop_core::message::MessageKind;
+use coop_core::services::negotiation::Status;
+use coop_core::station::{Station as Core, StationEvent};
+use coop_core::units::Timestamp;
+
+use super::SimError;
+use crate::runtime::{Lockstep, Traffic};
+
+/// The stations of a run.
+pub(super) trait Fleet {
+    /// Adds a station; returns its index.
+    async fn add(&mut self, core: Core, station_type: StationType) -> Result<usize, SimError>;
+
+    /// Waits until every station hears every other, before the run starts.
+    async fn ready(&mut self) -> Result<(), SimError>;
+
+    /// The fleet's time now.
+    fn now(&self) -> Timestamp;
+
+    /// Gives station `station` an input now; what it sends is published.
+    fn input<R>(&mut self, station: usize, handle: impl FnOnce(&mut Core, Timestamp) -> R) -> R;
+
+    /// A look at station `station`.
+    fn look<R>(&self, station: usize, look: impl FnOnce(&Core) -> R) -> R;
+
+    /// Where station `station` is with its crossing.
+    fn crossing_status(&self, station: usize) -> Status {
+        self.look(station, Core::crossing_status)
+    }
+
+    /// The events station `station` has had since the last call.
+    fn take_events(&mut self, station: usize) -> Vec<StationEvent>;
+
+    /// Lets the network run for `step`: every message and timer due in it.
+    async fn advance(&mut self, step: Duration);
+
+    /// Messages published, over all stations.
+    fn published(&self) -> u64;
+
+    /// Messages and bytes published, per kind.
+    fn traffic(&self) -> BTreeMap<MessageKind, Traffic>;
+
+    /// Closes the stations.
+    async fn close(self) -> Result<(), SimError>;
+}
+
+impl Fleet for Lockstep {
+    async fn add(&mut self, core: Core, station_type: StationType) -> Result<usize, SimError> {
+        Ok(Lockstep::add(self, core, station_type).await?)
+    }
+
+    async fn ready(&mut self) -> Result<(), SimError> {
+        Ok(()) // the bus delivers to every endpoint from the start
+    }
+
+    fn now(&self) -> Timestamp {
+        Lockstep::now(self)
+    }
+
+    fn input<R>(&mut self, station: usize, handle: impl FnOnce(&mut Core, Timestamp) -> R) -> R {
+        Lockstep::input(self, station, handle)
+    }
+
+    fn look<R>(&self, station: usize, look: impl FnOnce(&Core) -> R) -> R {
+        look(self.station(station))
+    }
+
+    fn take_events(&mut self, station: usize) -> Vec<StationEvent> {
+        Lockstep::take_events(self, station)
+            .into_iter()
+            .map(|(_, event)| event)
+            .collect()
+    }
+
+    async fn advance(&mut self, step: Duration) {
+        let until = self.now().plus(step);
+        self.run_until(until);
+    }
+
+    fn published(&self) -> u64 {
+        self.bus().stats().published
+    }
+
+    fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {
+        Lockstep::traffic(self)
+    }
+
+    async fn close(self) -> Result<(), SimError> {
+        Ok(())
+    }
+}
