@@ -87,9 +87,9 @@ pub fn decode_for(topic: Topic, encoding: &str, payload: &[u8]) -> Result<Decode
             in_message: message.station_id(),
         });
     }
-    // The key's other fields (intersection, addressee, DENM sequence) must agree too, or a
-    // subscriber to one intersection could be handed another's request.
-    let own_topic = Topic::of(&message);
+    // The key's other fields (intersection, addressee, DENM sequence, tile) must agree too,
+    // or a subscriber to one intersection could be handed another's request.
+    let own_topic = Topic::of_tiled(&message, topic.tiling());
     if own_topic != topic {
         return Err(ReceiveError::TopicMismatch {
             in_key: topic,

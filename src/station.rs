@@ -35,7 +35,7 @@ use std::time::Duration;
 use coop_codecs::{Codec, CodecId};
 use coop_core::codes::StationType;
 use coop_core::ids::StationId;
-use coop_core::keys::{KeyError, Scope, Selection, Site, Topic};
+use coop_core::keys::{KeyError, Scope, Selection, Site, Tiling, Topic};
 use coop_core::message::{Message, MessageType};
 use coop_transport::{
     Declaration, Delivery, Handler, PresenceEvent, Publisher, QosClass, Transport, TransportError,
@@ -201,6 +201,7 @@ pub struct StationBuilder {
     queue_capacity: usize,
     hear_own: bool,
     announce: bool,
+    tiling: Option<Tiling>,
 }
 
 impl StationBuilder {
@@ -242,6 +243,15 @@ impl StationBuilder {
     /// Whether subscriptions also yield the station's own messages (default: no).
     pub fn hear_own(mut self, hear_own: bool) -> Self {
         self.hear_own = hear_own;
+        self
+    }
+
+    /// Publishes CAM and CPM under the tile of the sender's position (default: `None`,
+    /// under the station's key), so that robots can listen to their neighbourhood only
+    /// ([`Scope::Tile`], docs/keys.md). Every station of a site should use the same tiling;
+    /// site-wide subscribers hear both.
+    pub fn tiling(mut self, tiling: Option<Tiling>) -> Self {
+        self.tiling = tiling;
         self
     }
 
@@ -293,6 +303,7 @@ impl StationBuilder {
                 publishers: Mutex::default(),
                 queue_capacity: self.queue_capacity,
                 hear_own: self.hear_own,
+                tiling: self.tiling,
             }),
         })
     }
@@ -317,6 +328,7 @@ struct Inner {
     publishers: Mutex<HashMap<Topic, Arc<dyn Publisher>>>,
     queue_capacity: usize,
     hear_own: bool,
+    tiling: Option<Tiling>,
 }
 
 /// Publishers a station keeps declared: its CAM, CPM, MCM and ACK keys, and recent DENMs.
@@ -350,6 +362,7 @@ impl Station {
             queue_capacity: DEFAULT_QUEUE_CAPACITY,
             hear_own: false,
             announce: true,
+            tiling: None,
         }
     }
 
@@ -393,7 +406,8 @@ impl Station {
                 message: message.station_id(),
             });
         }
-        let publisher = self.publisher(Topic::of(message), QosClass::of(message.kind()))?;
+        let topic = Topic::of_tiled(message, inner.tiling);
+        let publisher = self.publisher(topic, QosClass::of(message.kind()))?;
         let mut payload = Vec::with_capacity(64);
         inner.codec.encode_into(message, &mut payload);
         let size = payload.len();
@@ -439,7 +453,7 @@ impl Station {
         &self,
         scope: Scope,
     ) -> Result<Subscription<T>, StationError> {
-        self.queue(Selection::of(T::KIND, scope), |m| {
+        self.queue(&[Selection::of(T::KIND, scope)], |m| {
             T::try_from_message(m).ok()
         })
     }
@@ -449,7 +463,17 @@ impl Station {
         &self,
         selection: Selection,
     ) -> Result<Subscription<Message>, StationError> {
-        self.queue(selection, Some)
+        self.queue(&[selection], Some)
+    }
+
+    /// Messages of any kind any of `selections` covers, as one queue to read: a robot's
+    /// neighbourhood (the tiles round it, the intersections ahead, the site's alerts). A
+    /// message two selections cover arrives twice.
+    pub fn subscribe_many(
+        &self,
+        selections: &[Selection],
+    ) -> Result<Subscription<Message>, StationError> {
+        self.queue(selections, Some)
     }
 
     /// Calls `callback` for each message of type `T` in `scope`, on the transport's thread:
@@ -460,7 +484,7 @@ impl Station {
         F: Fn(Received<T>) + Send + Sync + 'static,
     {
         let declarations = self.listen(
-            Selection::of(T::KIND, scope),
+            &[Selection::of(T::KIND, scope)],
             |m| T::try_from_message(m).ok(),
             move |received| {
                 callback(received);
@@ -474,11 +498,11 @@ impl Station {
 
     fn queue<T: Send + 'static>(
         &self,
-        selection: Selection,
+        selections: &[Selection],
         convert: fn(Message) -> Option<T>,
     ) -> Result<Subscription<T>, StationError> {
         let (sender, receiver) = mpsc::channel(self.inner.queue_capacity);
-        let declarations = self.listen(selection, convert, move |received| {
+        let declarations = self.listen(selections, convert, move |received| {
             match sender.try_send(received) {
                 Ok(()) => Handed::Taken,
                 Err(mpsc::error::TrySendError::Full(_)) => Handed::Full,
@@ -491,17 +515,21 @@ impl Station {
         })
     }
 
-    /// Subscribes to every key expression of the selection with one handler that checks and
-    /// decodes each sample and gives it to `sink`.
+    /// Subscribes to every key expression of the selections with one handler that checks
+    /// and decodes each sample and gives it to `sink`.
     fn listen<T: Send + 'static>(
         &self,
-        selection: Selection,
+        selections: &[Selection],
         convert: fn(Message) -> Option<T>,
         sink: impl Fn(Received<T>) -> Handed + Send + Sync + 'static,
     ) -> Result<Vec<Declaration>, StationError> {
-        let exprs = selection.key_exprs(&self.inner.site);
-        if exprs.is_empty() {
-            return Err(StationError::EmptySelection(selection));
+        let mut exprs = Vec::new();
+        for selection in selections {
+            let of_one = selection.key_exprs(&self.inner.site);
+            if of_one.is_empty() {
+                return Err(StationError::EmptySelection(*selection));
+            }
+            exprs.extend(of_one);
         }
         let counters = Arc::clone(&self.inner.counters);
         let station = self.inner.station_id;

@@ -167,3 +167,60 @@ async fn presence_own_messages_and_empty_selections() {
         coop::station::StationError::EmptySelection(_)
     ));
 }
+
+/// A station of a tiled site (10 m tiles) on the bus.
+async fn tiled_station_on(bus: &MemoryBus, id: u32) -> Station {
+    Station::builder("sim", StationId(id))
+        .tiling(coop::keys::Tiling::new(10).ok())
+        .transport(Arc::new(bus.endpoint()))
+        .build()
+        .await
+        .expect("a station on the bus")
+}
+
+#[tokio::test]
+async fn on_a_tiled_site_a_cam_reaches_its_tile_and_the_site_not_the_next_tile() {
+    use coop::keys::{Selection, Tile};
+    let tile = |x| Selection::any(Scope::Tile(Tile { size: 10, x, y: 0 }));
+    let bus = MemoryBus::new(Netem::default(), 0).expect("netem");
+    let sender = tiled_station_on(&bus, 5).await;
+    let near = tiled_station_on(&bus, 6).await;
+    let next_door = tiled_station_on(&bus, 7).await;
+    let monitor = station_on(&bus, 8, CodecId::Uper).await;
+    let mut near_hears = near.subscribe_many(&[tile(-1), tile(0)]).expect("sub");
+    let mut next_door_hears = next_door.subscribe_many(&[tile(1)]).expect("sub");
+    let mut monitor_hears = monitor.subscribe::<Cam>(Scope::Site).expect("sub");
+    // Station 5's CAM 50 is at (5 m, 5 m): tile (0, 0).
+    sender.publish(&Message::Cam(cam(5, 50))).expect("publish");
+    bus.advance_to(MS);
+    let heard = near_hears
+        .try_recv()
+        .expect("the tile's subscriber hears it");
+    assert_eq!(
+        heard.topic.key(sender.site()),
+        "coop/v1/sim/tile/10/0/0/cam/5"
+    );
+    assert!(near_hears.try_recv().is_none(), "once");
+    assert!(next_door_hears.try_recv().is_none());
+    assert!(
+        monitor_hears.try_recv().is_some(),
+        "site-wide hears tiles too"
+    );
+
+    // A CAM under a tile its position is not in is refused, not handed on.
+    let forger = bus.endpoint();
+    let publisher = coop::transport::Transport::declare_publisher(
+        &forger,
+        "coop/v1/sim/tile/10/1/0/cam/5",
+        CodecId::Uper.content_type(),
+        coop::transport::QosClass::Awareness,
+    )
+    .expect("publisher");
+    let codec = CodecId::Uper.codec().expect("built in");
+    let mut bytes = Vec::new();
+    codec.encode_into(&Message::Cam(cam(5, 51)), &mut bytes);
+    publisher.put(bytes).expect("put");
+    bus.advance_to(2 * MS);
+    assert!(next_door_hears.try_recv().is_none());
+    assert_eq!(next_door.stats().wrong_topic, 1);
+}

@@ -4,6 +4,8 @@
 //! |---|---|
 //! | a station's awareness | `coop/v1/{site}/station/{station}/cam` |
 //! | a station's perception | `coop/v1/{site}/station/{station}/cpm` |
+//! | awareness, tiled | `coop/v1/{site}/tile/{size}/{x}/{y}/cam/{station}` |
+//! | perception, tiled | `coop/v1/{site}/tile/{size}/{x}/{y}/cpm/{station}` |
 //! | a station's events | `coop/v1/{site}/station/{station}/denm/{sequence}` |
 //! | a maneuver request | `coop/v1/{site}/intersection/{intersection}/mcm/{station}` |
 //! | a reply to one station | `coop/v1/{site}/intersection/{intersection}/ack/{to}/{from}` |
@@ -38,6 +40,9 @@ pub enum KeyError {
     /// The chunks after the site name no known topic.
     #[error("unknown coop topic in {0:?}")]
     UnknownTopic(String),
+    /// Tiles are 1 to 1000 m a side, in whole metres.
+    #[error("a tile is 1 to 1000 whole metres a side, not {0}")]
+    BadTileSize(u32),
     /// A chunk that must be a number is not one, or is out of range.
     #[error("in {key:?}: {chunk:?} is not a valid {what}")]
     BadNumber {
@@ -94,6 +99,82 @@ impl std::str::FromStr for Site {
     }
 }
 
+/// A square of the site's floor, `size` metres a side; tile (0, 0) has its south-west
+/// corner at the site's origin. Sites with many robots publish CAM and CPM under the tile
+/// the sender is in, so that a robot can subscribe to the tiles around it and hear its
+/// neighbourhood, not the whole fleet (docs/keys.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Tile {
+    /// The side, m.
+    pub size: u16,
+    /// East, in tiles from the origin.
+    pub x: i32,
+    /// North, in tiles from the origin.
+    pub y: i32,
+}
+
+/// How a site is cut into [`Tile`]s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Tiling {
+    size: u16,
+}
+
+impl Tiling {
+    /// The largest tile side, m.
+    pub const MAX_SIZE: u16 = 1000;
+
+    /// Tiles of `size` metres a side.
+    ///
+    /// # Errors
+    /// [`KeyError::BadTileSize`] unless 1 to [`Tiling::MAX_SIZE`].
+    pub fn new(size: u32) -> Result<Self, KeyError> {
+        match u16::try_from(size) {
+            Ok(size) if (1..=Self::MAX_SIZE).contains(&size) => Ok(Self { size }),
+            _ => Err(KeyError::BadTileSize(size)),
+        }
+    }
+
+    /// The side, m.
+    pub const fn size(&self) -> u16 {
+        self.size
+    }
+
+    /// The tile holding `position` (exact: on the position's millimetres).
+    pub fn tile_of(&self, position: &crate::position::Position) -> Tile {
+        let side = i32::from(self.size) * 1000;
+        Tile {
+            size: self.size,
+            x: position.x.raw().div_euclid(side),
+            y: position.y.raw().div_euclid(side),
+        }
+    }
+
+    /// Every tile that reaches within `radius` metres of `position` (the tiles a square of
+    /// side 2 × `radius` round it overlaps), west to east, south to north.
+    pub fn around(&self, position: &crate::position::Position, radius: f64) -> Vec<Tile> {
+        let side = f64::from(self.size);
+        let point = position.point();
+        // Far beyond any site (±10 km): the range of i32 tiles is never in doubt.
+        let radius = radius.clamp(0.0, 20_000.0);
+        let span = |centre: f64| {
+            let low = ((centre - radius) / side).floor() as i32;
+            let high = ((centre + radius) / side).floor() as i32;
+            low..=high
+        };
+        let mut tiles = Vec::new();
+        for y in span(point.y) {
+            for x in span(point.x) {
+                tiles.push(Tile {
+                    size: self.size,
+                    x,
+                    y,
+                });
+            }
+        }
+        tiles
+    }
+}
+
 /// Where one message or presence token goes: a key of the table without its site.
 ///
 /// Every topic names its publisher at a fixed place: the station keys lie under the publisher's
@@ -109,6 +190,20 @@ pub enum Topic {
     },
     /// `station/{station}/cpm`
     Cpm {
+        /// The sender.
+        station: StationId,
+    },
+    /// `tile/{size}/{x}/{y}/cam/{station}`: a CAM where the site is tiled.
+    TileCam {
+        /// The tile of the CAM's position.
+        tile: Tile,
+        /// The sender.
+        station: StationId,
+    },
+    /// `tile/{size}/{x}/{y}/cpm/{station}`: a CPM where the site is tiled.
+    TileCpm {
+        /// The tile of the CPM's position (the sender's).
+        tile: Tile,
         /// The sender.
         station: StationId,
     },
@@ -170,6 +265,41 @@ impl Topic {
         }
     }
 
+    /// The topic a message is published on where the site is cut into `tiling`'s tiles
+    /// (CAM and CPM under the tile of their position), or is not (`None`: [`Topic::of`]).
+    pub fn of_tiled(message: &Message, tiling: Option<Tiling>) -> Self {
+        match (message, tiling) {
+            (Message::Cam(m), Some(tiling)) => Self::TileCam {
+                tile: tiling.tile_of(&m.current_position),
+                station: m.station_id,
+            },
+            (Message::Cpm(m), Some(tiling)) => Self::TileCpm {
+                tile: tiling.tile_of(&m.current_position),
+                station: m.station_id,
+            },
+            _ => Self::of(message),
+        }
+    }
+
+    /// The tiling of a tiled topic's key: with [`Topic::of_tiled`], what a receiver checks a
+    /// key against the message under it with.
+    pub fn tiling(&self) -> Option<Tiling> {
+        match self {
+            Self::TileCam { tile, .. } | Self::TileCpm { tile, .. } => {
+                Some(Tiling { size: tile.size })
+            }
+            _ => None,
+        }
+    }
+
+    /// The tile the topic belongs to, if any.
+    pub const fn tile(&self) -> Option<Tile> {
+        match *self {
+            Self::TileCam { tile, .. } | Self::TileCpm { tile, .. } => Some(tile),
+            _ => None,
+        }
+    }
+
     /// The presence topic of a station.
     pub const fn alive(station_type: StationType, station: StationId) -> Self {
         Self::Alive {
@@ -181,8 +311,8 @@ impl Topic {
     /// The kind of message this topic carries; `None` for presence.
     pub const fn kind(&self) -> Option<MessageKind> {
         match self {
-            Self::Cam { .. } => Some(MessageKind::Cam),
-            Self::Cpm { .. } => Some(MessageKind::Cpm),
+            Self::Cam { .. } | Self::TileCam { .. } => Some(MessageKind::Cam),
+            Self::Cpm { .. } | Self::TileCpm { .. } => Some(MessageKind::Cpm),
             Self::Denm { .. } => Some(MessageKind::Denm),
             Self::Mcm { .. } => Some(MessageKind::Mcm),
             Self::Ack { .. } => Some(MessageKind::AckMcm),
@@ -195,6 +325,8 @@ impl Topic {
         match *self {
             Self::Cam { station }
             | Self::Cpm { station }
+            | Self::TileCam { station, .. }
+            | Self::TileCpm { station, .. }
             | Self::Denm { station, .. }
             | Self::Mcm { station, .. }
             | Self::Alive { station, .. } => station,
@@ -223,6 +355,16 @@ impl Topic {
         let _ = match *self {
             Self::Cam { station } => write!(out, "{PREFIX}/{site}/station/{}/cam", station.0),
             Self::Cpm { station } => write!(out, "{PREFIX}/{site}/station/{}/cpm", station.0),
+            Self::TileCam { tile, station } => write!(
+                out,
+                "{PREFIX}/{site}/tile/{}/{}/{}/cam/{}",
+                tile.size, tile.x, tile.y, station.0
+            ),
+            Self::TileCpm { tile, station } => write!(
+                out,
+                "{PREFIX}/{site}/tile/{}/{}/{}/cpm/{}",
+                tile.size, tile.x, tile.y, station.0
+            ),
             Self::Denm { station, sequence } => write!(
                 out,
                 "{PREFIX}/{site}/station/{}/denm/{}",
@@ -274,6 +416,22 @@ impl Topic {
                     "denm" => Self::Denm {
                         station,
                         sequence: chunks.number("sequence number", SequenceNumber)?,
+                    },
+                    _ => return Err(unknown()),
+                }
+            }
+            "tile" => {
+                let tile = chunks.tile()?;
+                let station_of =
+                    |chunks: &mut ChunkParser<'_>| chunks.number("station id", StationId);
+                match chunks.next().ok_or_else(unknown)? {
+                    "cam" => Self::TileCam {
+                        tile,
+                        station: station_of(&mut chunks)?,
+                    },
+                    "cpm" => Self::TileCpm {
+                        tile,
+                        station: station_of(&mut chunks)?,
                     },
                     _ => return Err(unknown()),
                 }
@@ -349,6 +507,37 @@ impl<'a> ChunkParser<'a> {
     }
 }
 
+impl ChunkParser<'_> {
+    /// The next three chunks as a tile: its size, then x and y (signed, written the one
+    /// way: no `+`, no `-0`, no leading zero).
+    fn tile(&mut self) -> Result<Tile, KeyError> {
+        let size = self.number("tile size", |size: u16| size)?;
+        if !(1..=Tiling::MAX_SIZE).contains(&size) {
+            return Err(KeyError::BadTileSize(u32::from(size)));
+        }
+        let mut coordinate = || {
+            let chunk = self.chunks.next().unwrap_or_default();
+            let value = match chunk.strip_prefix('-') {
+                Some(digits) => canonical_decimal(digits)
+                    .filter(|&n| n != 0)
+                    .and_then(|n| i64::try_from(n).ok())
+                    .map(|n| -n),
+                None => canonical_decimal(chunk).and_then(|n| i64::try_from(n).ok()),
+            };
+            value
+                .and_then(|n| i32::try_from(n).ok())
+                .ok_or_else(|| KeyError::BadNumber {
+                    key: self.key.to_owned(),
+                    chunk: chunk.to_owned(),
+                    what: "tile coordinate",
+                })
+        };
+        let x = coordinate()?;
+        let y = coordinate()?;
+        Ok(Tile { size, x, y })
+    }
+}
+
 /// `chunk` as a number if it is written the one way: digits only, no leading zero.
 fn canonical_decimal(chunk: &str) -> Option<u64> {
     let bytes = chunk.as_bytes();
@@ -372,6 +561,8 @@ pub enum Scope {
     Intersection(IntersectionId),
     /// The answers (ACK_MCM) addressed to one station, at any intersection.
     AddressedTo(StationId),
+    /// The CAM and CPM published under one tile (nothing else is scoped so).
+    Tile(Tile),
 }
 
 /// What a subscriber wants: one kind of message or all of them, within a scope.
@@ -416,6 +607,7 @@ impl Selection {
             Scope::Station(station) => topic.publisher() == station,
             Scope::Intersection(intersection) => topic.intersection() == Some(intersection),
             Scope::AddressedTo(station) => matches!(topic, Topic::Ack { to, .. } if *to == station),
+            Scope::Tile(tile) => topic.tile() == Some(tile),
         }
     }
 
@@ -428,21 +620,39 @@ impl Selection {
             Some(kind) => std::slice::from_ref(kind),
             None => &MessageKind::ALL,
         };
-        let by_kind = |kind: MessageKind| -> Option<String> {
+        let by_kind = |kind: MessageKind| -> Vec<String> {
             use MessageKind::{AckMcm, Cam, Cpm, Denm, Mcm};
             let any = "*".to_owned();
-            Some(match (self.scope, kind) {
+            vec![match (self.scope, kind) {
                 (Scope::Site | Scope::Station(_), Cam | Cpm | Denm) => {
                     let station = match self.scope {
                         Scope::Station(id) => id.0.to_string(),
                         _ => any,
                     };
+                    // Awareness may be published untiled or tiled (of any size).
                     match kind {
-                        Cam => format!("{root}/station/{station}/cam"),
-                        Cpm => format!("{root}/station/{station}/cpm"),
+                        Cam => {
+                            return vec![
+                                format!("{root}/station/{station}/cam"),
+                                format!("{root}/tile/*/*/*/cam/{station}"),
+                            ];
+                        }
+                        Cpm => {
+                            return vec![
+                                format!("{root}/station/{station}/cpm"),
+                                format!("{root}/tile/*/*/*/cpm/{station}"),
+                            ];
+                        }
                         _ => format!("{root}/station/{station}/denm/*"),
                     }
                 }
+                (Scope::Tile(tile), Cam | Cpm) => format!(
+                    "{root}/tile/{}/{}/{}/{}/*",
+                    tile.size,
+                    tile.x,
+                    tile.y,
+                    if kind == Cam { "cam" } else { "cpm" }
+                ),
                 (Scope::Site, Mcm) => format!("{root}/intersection/*/mcm/*"),
                 (Scope::Site, AckMcm) => format!("{root}/intersection/*/ack/*/*"),
                 (Scope::Station(id), Mcm) => format!("{root}/intersection/*/mcm/{}", id.0),
@@ -452,17 +662,21 @@ impl Selection {
                     format!("{root}/intersection/{}/ack/*/*", i.0)
                 }
                 (Scope::AddressedTo(to), AckMcm) => format!("{root}/intersection/*/ack/{}/*", to.0),
-                (Scope::Intersection(_) | Scope::AddressedTo(_), _) => return None,
-            })
+                (Scope::Intersection(_) | Scope::AddressedTo(_) | Scope::Tile(_), _) => {
+                    return Vec::new();
+                }
+            }]
         };
         // Whole subtrees where they cover exactly the selection: fewer subscriptions.
         match (self.kind, self.scope) {
             (None, Scope::Site) => vec![
                 format!("{root}/station/**"),
+                format!("{root}/tile/**"),
                 format!("{root}/intersection/**"),
             ],
             (None, Scope::Intersection(i)) => vec![format!("{root}/intersection/{}/**", i.0)],
-            _ => kinds.iter().filter_map(|&kind| by_kind(kind)).collect(),
+            (None, Scope::Tile(t)) => vec![format!("{root}/tile/{}/{}/{}/**", t.size, t.x, t.y)],
+            _ => kinds.iter().flat_map(|&kind| by_kind(kind)).collect(),
         }
     }
 
@@ -500,6 +714,22 @@ mod tests {
             },
             Topic::alive(StationType::Beacon, S(100)),
             Topic::alive(StationType::from_code(200), S(1)),
+            Topic::TileCam {
+                tile: Tile {
+                    size: 10,
+                    x: 0,
+                    y: -3,
+                },
+                station: S(7),
+            },
+            Topic::TileCpm {
+                tile: Tile {
+                    size: 1000,
+                    x: i32::MIN,
+                    y: i32::MAX,
+                },
+                station: S(8),
+            },
         ]
     }
 
@@ -517,6 +747,8 @@ mod tests {
                 "coop/v1/bahnes/intersection/3/ack/7/9",
                 "coop/v1/bahnes/alive/beacon/100",
                 "coop/v1/bahnes/alive/200/1",
+                "coop/v1/bahnes/tile/10/0/-3/cam/7",
+                "coop/v1/bahnes/tile/1000/-2147483648/2147483647/cpm/8",
             ]
         );
     }
@@ -563,6 +795,27 @@ mod tests {
                 "coop/v1/bahnes/alive/spaceship/7",
                 "not a valid station type",
             ),
+            ("coop/v1/bahnes/tile/0/1/1/cam/7", "not 0"),
+            ("coop/v1/bahnes/tile/1001/1/1/cam/7", "not 1001"),
+            (
+                "coop/v1/bahnes/tile/10/-0/1/cam/7",
+                "not a valid tile coordinate",
+            ),
+            (
+                "coop/v1/bahnes/tile/10/+1/1/cam/7",
+                "not a valid tile coordinate",
+            ),
+            (
+                "coop/v1/bahnes/tile/10/1/01/cam/7",
+                "not a valid tile coordinate",
+            ),
+            (
+                "coop/v1/bahnes/tile/10/1/2147483648/cam/7",
+                "not a valid tile coordinate",
+            ),
+            ("coop/v1/bahnes/tile/10/1/1/denm/7", "unknown coop topic"),
+            ("coop/v1/bahnes/tile/10/1/1/cam", "not a valid station id"),
+            ("coop/v1/bahnes/tile/10/1/1/cam/7/8", "unknown coop topic"),
         ];
         for (key, reason) in bad {
             let error = Topic::parse(key).expect_err(key);
@@ -616,13 +869,31 @@ mod tests {
             exprs(None, Scope::Site),
             [
                 "coop/v1/bahnes/station/**",
+                "coop/v1/bahnes/tile/**",
                 "coop/v1/bahnes/intersection/**"
             ]
         );
         assert_eq!(
             exprs(Some(Cam), Scope::Site),
-            ["coop/v1/bahnes/station/*/cam"]
+            [
+                "coop/v1/bahnes/station/*/cam",
+                "coop/v1/bahnes/tile/*/*/*/cam/*"
+            ]
         );
+        let tile = Tile {
+            size: 10,
+            x: -1,
+            y: 2,
+        };
+        assert_eq!(
+            exprs(None, Scope::Tile(tile)),
+            ["coop/v1/bahnes/tile/10/-1/2/**"]
+        );
+        assert_eq!(
+            exprs(Some(Cpm), Scope::Tile(tile)),
+            ["coop/v1/bahnes/tile/10/-1/2/cpm/*"]
+        );
+        assert!(exprs(Some(Mcm), Scope::Tile(tile)).is_empty());
         assert_eq!(
             exprs(Some(Denm), Scope::Station(S(4))),
             ["coop/v1/bahnes/station/4/denm/*"]
@@ -631,8 +902,10 @@ mod tests {
             exprs(None, Scope::Station(S(4))),
             [
                 "coop/v1/bahnes/station/4/cam",
+                "coop/v1/bahnes/tile/*/*/*/cam/4",
                 "coop/v1/bahnes/station/4/denm/*",
                 "coop/v1/bahnes/station/4/cpm",
+                "coop/v1/bahnes/tile/*/*/*/cpm/4",
                 "coop/v1/bahnes/intersection/*/mcm/4",
                 "coop/v1/bahnes/intersection/*/ack/*/4",
             ]
@@ -651,6 +924,77 @@ mod tests {
             Selection::presence_key_expr(&site),
             "coop/v1/bahnes/alive/**"
         );
+    }
+
+    #[test]
+    fn a_position_falls_in_one_tile_and_a_neighbourhood_covers_its_reach() {
+        use crate::position::Position;
+        let tiling = Tiling::new(10).expect("a valid size");
+        let at =
+            |x: f64, y: f64| Position::from_metres(nalgebra::Point2::new(x, y)).expect("in range");
+        let tile = |x, y| Tile { size: 10, x, y };
+        assert_eq!(tiling.tile_of(&at(0.0, 0.0)), tile(0, 0));
+        assert_eq!(tiling.tile_of(&at(9.999, 10.0)), tile(0, 1));
+        assert_eq!(tiling.tile_of(&at(-0.001, -10.0)), tile(-1, -1));
+        assert_eq!(tiling.tile_of(&at(-10.001, 25.0)), tile(-2, 2));
+        assert_eq!(
+            tiling.around(&at(5.0, 5.0), 4.0),
+            [tile(0, 0)],
+            "within the tile"
+        );
+        assert_eq!(
+            tiling.around(&at(1.0, 5.0), 4.0),
+            [tile(-1, 0), tile(0, 0)],
+            "across the western edge"
+        );
+        // Every point within the radius lies in one of the tiles.
+        let round = tiling.around(&at(3.0, -2.0), 15.0);
+        assert_eq!(round.len(), 16);
+        for (dx, dy) in [
+            (15.0, 0.0),
+            (-15.0, 0.0),
+            (0.0, 15.0),
+            (10.6, -10.6),
+            (-10.6, 10.6),
+        ] {
+            let there = tiling.tile_of(&at(3.0 + dx, -2.0 + dy));
+            assert!(round.contains(&there), "{dx}, {dy}: {there:?}");
+        }
+        for size in [0, 1001] {
+            assert_eq!(Tiling::new(size), Err(KeyError::BadTileSize(size)));
+        }
+    }
+
+    #[test]
+    fn a_tiled_message_goes_under_the_tile_of_its_position() {
+        use crate::position::Position;
+        use crate::units::GenerationTime;
+        let tiling = Tiling::new(10).ok();
+        let cam = Message::Cam(crate::message::Cam {
+            station_id: S(7),
+            generation_time: GenerationTime(0),
+            station_type: StationType::Iav,
+            current_position: Position::from_metres(nalgebra::Point2::new(-3.0, 12.0))
+                .expect("in range"),
+            motion: None,
+        });
+        let topic = Topic::of_tiled(&cam, tiling);
+        assert_eq!(topic.key(&site()), "coop/v1/bahnes/tile/10/-1/1/cam/7");
+        assert_eq!(topic.tiling(), tiling);
+        assert_eq!(Topic::of_tiled(&cam, None), Topic::Cam { station: S(7) });
+        let here = Selection::any(Scope::Tile(Tile {
+            size: 10,
+            x: -1,
+            y: 1,
+        }));
+        let next_door = Selection::any(Scope::Tile(Tile {
+            size: 10,
+            x: 0,
+            y: 1,
+        }));
+        assert!(here.matches(&topic) && Selection::ALL.matches(&topic));
+        assert!(!next_door.matches(&topic));
+        assert!(Selection::any(Scope::Station(S(7))).matches(&topic));
     }
 
     #[test]
