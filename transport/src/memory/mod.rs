@@ -17,6 +17,7 @@
 //! Handlers run on the thread that delivers (the caller of `advance_to`, or the bus's
 //! thread), never with the bus locked.
 
+mod index;
 mod netem;
 
 use std::collections::{BTreeMap, BinaryHeap, HashMap};
@@ -24,6 +25,7 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
 use std::time::{Duration, Instant, SystemTime};
 
 use coop_core::random::SplitMix64;
+use index::Index;
 use netem::LinkState;
 pub use netem::{Loss, Netem, NetemError};
 
@@ -95,6 +97,8 @@ struct State {
     rng: SplitMix64,
     endpoints: Vec<Endpoint>,
     tokens: BTreeMap<u64, Token>,
+    /// Every open subscription: (endpoint, subscription id) by its key expression.
+    subscriptions: Index<(EndpointId, u64)>,
     queue: BinaryHeap<Pending>,
     next_id: u64,
     stats: BusStats,
@@ -121,6 +125,11 @@ struct Pending {
     order: u64,
     from: EndpointId,
     to: EndpointId,
+    /// The subscription of `to` it is for (a message goes once to each that includes its
+    /// key, as in Zenoh).
+    subscription: u64,
+    /// The first of the subscriptions of `to` that this copy goes to.
+    first_of_copy: bool,
     key: Arc<str>,
     payload: Arc<[u8]>,
     encoding: Arc<str>,
@@ -196,6 +205,7 @@ impl MemoryBus {
             rng: SplitMix64::new(seed),
             endpoints: Vec::new(),
             tokens: BTreeMap::new(),
+            subscriptions: Index::default(),
             queue: BinaryHeap::new(),
             next_id: 0,
             stats: BusStats::default(),
@@ -323,7 +333,7 @@ fn now(shared: &Shared, state: &State) -> Duration {
 fn deliver_due(shared: &Shared, limit: Duration) -> u64 {
     let mut delivered = 0;
     loop {
-        let (pending, handlers) = {
+        let (pending, handler) = {
             let mut state = lock(shared);
             if state.queue.peek().is_none_or(|p| p.at > limit) {
                 return delivered;
@@ -342,21 +352,22 @@ fn deliver_due(shared: &Shared, limit: Duration) -> u64 {
                 state.stats.partitioned += 1; // cut while in flight
                 continue;
             }
-            let handlers: Vec<Handler> = state
-                .endpoint(to)
-                .map(|e| {
-                    e.subscriptions
-                        .iter()
-                        .filter(|(_, expr, _)| includes(expr, &pending.key))
-                        .map(|(_, _, handler)| Arc::clone(handler))
-                        .collect()
-                })
-                .unwrap_or_default();
-            if !handlers.is_empty() {
+            // If it is still open: one undeclared since is handed nothing more.
+            let handler = state.endpoint(to).and_then(|e| {
+                e.subscriptions
+                    .iter()
+                    .find(|(id, _, _)| *id == pending.subscription)
+                    .map(|(_, _, handler)| Arc::clone(handler))
+            });
+            let Some(handler) = handler else {
+                continue;
+            };
+            // Counted once per receiving endpoint, however many of its subscriptions.
+            if pending.first_of_copy {
                 state.stats.delivered += 1;
                 delivered += 1;
             }
-            (pending, handlers)
+            (pending, handler)
         };
         let delivery = Delivery {
             key: &pending.key,
@@ -364,9 +375,7 @@ fn deliver_due(shared: &Shared, limit: Duration) -> u64 {
             encoding: &pending.encoding,
             received_at: pending.at,
         };
-        for handler in handlers {
-            handler(delivery);
-        }
+        handler(delivery);
     }
 }
 
@@ -563,17 +572,18 @@ fn send(
     let sent_at = now(shared, &state);
     let payload: Arc<[u8]> = payload.into();
     state.stats.published += 1;
-    let receivers: Vec<EndpointId> = (0..state.endpoints.len() as u32)
-        .map(EndpointId)
-        .filter(|&to| {
-            state.endpoint(to).is_some_and(|e| {
-                e.open
-                    && e.subscriptions
-                        .iter()
-                        .any(|(_, expr, _)| includes(expr, key))
-            })
-        })
-        .collect();
+    let mut matched = Vec::new();
+    state.subscriptions.matches(key, &mut matched);
+    matched.sort_unstable();
+    matched.dedup();
+    matched.retain(|(to, _)| state.endpoint(*to).is_some_and(|e| e.open));
+    let ids: Vec<u64> = matched.iter().map(|&(_, id)| id).collect();
+    // Each receiving endpoint with its subscriptions that include the key.
+    let receivers = matched.chunk_by(|a, b| a.0 == b.0).scan(0, |start, group| {
+        let range = *start..*start + group.len();
+        *start = range.end;
+        Some((group[0].0, range))
+    });
     let State {
         netem,
         links,
@@ -581,33 +591,47 @@ fn send(
         rng,
         ..
     } = &mut *state;
-    let mut arrivals = Vec::with_capacity(receivers.len());
+    let mut arrivals = Vec::with_capacity(ids.len());
     let mut lost = 0;
     let mut duplicated = 0;
-    for to in receivers {
+    for (to, subscriptions) in receivers {
+        let subscriptions = &ids[subscriptions];
         if to == from {
-            arrivals.push((to, Duration::ZERO)); // local delivery: no link
+            arrivals.push((to, Duration::ZERO, subscriptions)); // local delivery: no link
             continue;
         }
-        let link = links.get(&(from, to)).unwrap_or(netem);
-        let fate = link.fate(link_states.entry((from, to)).or_default(), rng);
-        lost += u64::from(fate.delays.is_empty());
-        duplicated += fate.delays.len().saturating_sub(1) as u64;
-        arrivals.extend(fate.delays.into_iter().map(|delay| (to, delay)));
+        // Most runs set no link of its own and no bursty loss: no map to look in then.
+        let link = match links.is_empty() {
+            true => &*netem,
+            false => links.get(&(from, to)).unwrap_or(netem),
+        };
+        let fate = if link.has_state() {
+            link.fate(link_states.entry((from, to)).or_default(), rng)
+        } else {
+            link.fate(&mut LinkState::default(), rng)
+        };
+        let delays = fate.delays();
+        lost += u64::from(delays.is_empty());
+        duplicated += delays.len().saturating_sub(1) as u64;
+        arrivals.extend(delays.iter().map(|&delay| (to, delay, subscriptions)));
     }
     state.stats.lost += lost;
     state.stats.duplicated += duplicated;
-    for (to, delay) in arrivals {
-        let order = state.next_id();
-        state.queue.push(Pending {
-            at: sent_at + delay,
-            order,
-            from,
-            to,
-            key: Arc::clone(key),
-            payload: Arc::clone(&payload),
-            encoding: Arc::clone(encoding),
-        });
+    for (to, delay, subscriptions) in arrivals {
+        for (index, &subscription) in subscriptions.iter().enumerate() {
+            let order = state.next_id();
+            state.queue.push(Pending {
+                at: sent_at + delay,
+                order,
+                from,
+                to,
+                subscription,
+                first_of_copy: index == 0,
+                key: Arc::clone(key),
+                payload: Arc::clone(&payload),
+                encoding: Arc::clone(encoding),
+            });
+        }
     }
     drop(state);
     shared.wake.notify_all();
@@ -641,8 +665,17 @@ impl Drop for Undeclare {
                     None => Vec::new(),
                 },
                 Declared::Subscription(id) => {
+                    let mut gone = Vec::new();
                     if let Some(endpoint) = state.endpoints.get_mut(self.endpoint.0 as usize) {
-                        endpoint.subscriptions.retain(|s| s.0 != id);
+                        endpoint.subscriptions.retain(|s| {
+                            if s.0 == id {
+                                gone.push(s.1.clone());
+                            }
+                            s.0 != id
+                        });
+                    }
+                    for expr in gone {
+                        state.subscriptions.remove(&expr, (self.endpoint, id));
                     }
                     Vec::new()
                 }
@@ -677,7 +710,10 @@ impl Drop for MemoryTransport {
                 }
             }
             if let Some(endpoint) = state.endpoints.get_mut(self.id.0 as usize) {
-                *endpoint = Endpoint::default(); // closed, nothing declared
+                let closed = std::mem::take(endpoint); // closed, nothing declared
+                for (id, expr, _) in closed.subscriptions {
+                    state.subscriptions.remove(&expr, (self.id, id));
+                }
             }
             calls
         };
@@ -709,6 +745,7 @@ impl Transport for MemoryTransport {
             .open_endpoint(self.id)?
             .subscriptions
             .push((id, key_expr.to_owned(), handler));
+        state.subscriptions.insert(key_expr, (self.id, id));
         Ok(self.declaration(Declared::Subscription(id)))
     }
 

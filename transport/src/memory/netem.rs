@@ -81,6 +81,12 @@ pub struct NetemError {
     pub value: f64,
 }
 
+impl Fate {
+    pub(crate) fn delays(&self) -> &[Duration] {
+        &self.copies[..self.arriving]
+    }
+}
+
 impl Netem {
     /// A link with this fixed delay and nothing else.
     pub fn delay(latency: Duration) -> Self {
@@ -122,10 +128,11 @@ pub(crate) struct LinkState {
 }
 
 /// What the emulator decided for one message on one link: the delays of the copies that
-/// arrive (none if lost).
+/// arrive (none if lost), as [`Fate::delays`].
 #[derive(Debug, Default)]
 pub(crate) struct Fate {
-    pub(crate) delays: Vec<Duration>,
+    copies: [Duration; 2],
+    arriving: usize,
 }
 
 impl Netem {
@@ -149,18 +156,22 @@ impl Netem {
             }
         };
         let copies = if rng.chance(self.duplicate) { 2 } else { 1 };
-        let mut delays = Vec::with_capacity(copies);
-        for _ in 0..copies {
+        let mut fate = Fate::default();
+        for copy in &mut fate.copies[..copies] {
             let mut delay = self.latency + rng.up_to(self.jitter);
             if rng.chance(self.reorder) {
                 delay += self.reorder_delay;
             }
-            delays.push(delay);
+            *copy = delay;
         }
-        if lost {
-            delays.clear();
-        }
-        Fate { delays }
+        fate.arriving = if lost { 0 } else { copies };
+        fate
+    }
+
+    /// Whether a link's fate depends on its past (bursts of loss): only then has it a
+    /// [`LinkState`] to keep.
+    pub(crate) fn has_state(&self) -> bool {
+        matches!(self.loss, Loss::GilbertElliott { .. })
     }
 }
 
