@@ -74,8 +74,13 @@ pub fn nearest_ahead<'a>(
     others: impl IntoIterator<Item = &'a Body>,
     range: f64,
 ) -> Option<(f64, Body)> {
+    // A body the robot would touch within `range` along the path lies within `range` and
+    // twice the two radii of where it is now, as the crow flies (a path is never shorter
+    // than the straight line): skip the rest without projecting them.
+    let here = path.pose(along).0;
     others
         .into_iter()
+        .filter(|other| (other.position - here).norm() <= range + 2.0 * (own_radius + other.radius))
         .filter_map(|other| {
             let (at, lateral) =
                 path.project(other.position, along, along + range + other.radius)?;

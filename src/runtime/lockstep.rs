@@ -5,7 +5,7 @@
 use std::time::Duration;
 
 use coop_codecs::CodecId;
-use coop_core::keys::Selection;
+use coop_core::keys::{Selection, Tiling};
 use std::collections::BTreeMap;
 
 use coop_core::message::{Message, MessageKind};
@@ -23,6 +23,9 @@ struct Member {
     network: Station,
     inbound: Subscription<Message>,
     events: Vec<(Timestamp, StationEvent)>,
+    /// The core's next wake-up, as of its last step (asking every core at every event of
+    /// a large run is most of the run's time).
+    wakeup: Option<Timestamp>,
     publish_failures: u64,
     traffic: BTreeMap<MessageKind, Traffic>,
 }
@@ -41,12 +44,23 @@ impl Member {
         }
     }
 
+    /// [`flush`](Self::flush), then notes the core's next wake-up: after every step of it.
+    fn settle(&mut self, now: Timestamp) {
+        self.flush(now);
+        self.wakeup = self.core.next_wakeup();
+    }
+
     /// Hands the core what arrived.
     fn receive(&mut self, now: Timestamp) {
+        let mut any = false;
         while let Some(received) = self.inbound.try_recv() {
             // A refused DENM is counted by the core.
             let _ = self.core.handle_message(now, &received.message);
             self.flush(now);
+            any = true;
+        }
+        if any {
+            self.settle(now);
         }
     }
 }
@@ -57,6 +71,7 @@ pub struct Lockstep {
     bus: MemoryBus,
     site: String,
     codec: CodecId,
+    tiling: Option<Tiling>,
     members: Vec<Member>,
 }
 
@@ -68,8 +83,16 @@ impl Lockstep {
             bus,
             site: site.to_owned(),
             codec,
+            tiling: None,
             members: Vec::new(),
         }
+    }
+
+    /// Stations added from now on publish CAM and CPM under `tiling`'s tiles
+    /// ([`StationBuilder::tiling`](crate::station::StationBuilder::tiling)).
+    pub fn tiled(mut self, tiling: Option<Tiling>) -> Self {
+        self.tiling = tiling;
+        self
     }
 
     /// Adds a station on a new endpoint of the bus; returns its index.
@@ -81,9 +104,11 @@ impl Lockstep {
         core: Core,
         station_type: coop_core::codes::StationType,
     ) -> Result<usize, RuntimeError> {
+        let wakeup = core.next_wakeup();
         let network = Station::builder(&self.site, core.id())
             .station_type(station_type)
             .codec(self.codec)
+            .tiling(self.tiling)
             .transport(std::sync::Arc::new(self.bus.endpoint()))
             .build()
             .await
@@ -93,11 +118,34 @@ impl Lockstep {
             core,
             network,
             inbound,
+            wakeup,
             events: Vec::new(),
             publish_failures: 0,
             traffic: BTreeMap::new(),
         });
         Ok(self.members.len() - 1)
+    }
+
+    /// Station `index` hears, from now on, what `selections` cover (in place of what it
+    /// heard: at first, the whole site). What it was handed before is taken in first.
+    ///
+    /// # Errors
+    /// [`RuntimeError`] when a selection is empty or the bus refuses the subscription;
+    /// the station keeps what it heard.
+    ///
+    /// # Panics
+    /// If there is no station `index`.
+    pub fn listen_to(
+        &mut self,
+        index: usize,
+        selections: &[Selection],
+    ) -> Result<(), RuntimeError> {
+        let now = self.now();
+        let member = &mut self.members[index];
+        let inbound = member.network.subscribe_many(selections)?;
+        member.receive(now);
+        member.inbound = inbound;
+        Ok(())
     }
 
     /// The virtual time now.
@@ -118,7 +166,7 @@ impl Lockstep {
         let now = self.now();
         let member = &mut self.members[index];
         let result = handle(&mut member.core, now);
-        member.flush(now);
+        member.settle(now);
         result
     }
 
@@ -153,7 +201,7 @@ impl Lockstep {
     pub fn run_until(&mut self, until: Timestamp) {
         let mut last = None;
         loop {
-            let wakeups = self.members.iter().filter_map(|m| m.core.next_wakeup());
+            let wakeups = self.members.iter().filter_map(|m| m.wakeup);
             // Stations count whole milliseconds; the emulator's delays need not be.
             let arrival = self
                 .bus
@@ -182,9 +230,9 @@ impl Lockstep {
             member.receive(now);
         }
         for member in &mut self.members {
-            if member.core.next_wakeup().is_some_and(|wake| wake <= now) {
+            if member.wakeup.is_some_and(|wake| wake <= now) {
                 member.core.handle_timeout(now);
-                member.flush(now);
+                member.settle(now);
             }
         }
     }

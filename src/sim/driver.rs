@@ -5,7 +5,7 @@
 //! back and plans round the lane, as robots told of the alert do.
 
 use coop_core::codes::{CauseCode, ObjectClass, SubCauseCode};
-use coop_core::ids::{TaskPriority, TrackId, Urgency};
+use coop_core::ids::{IntersectionId, TaskPriority, TrackId, Urgency};
 use coop_core::services::cp::Detection;
 use coop_core::services::den::{EventChange, EventReport};
 use coop_core::services::negotiation::{CrossingRequest, Status};
@@ -114,6 +114,21 @@ impl Driver {
             urgency: 0,
             waited: 0.0,
         }
+    }
+
+    /// The intersections of the crossing it is at or coming to, and of the one after:
+    /// those whose negotiations it takes part in now.
+    pub(super) fn intersections_ahead(&self, robot: &Robot) -> Vec<IntersectionId> {
+        let mut ahead: Vec<IntersectionId> = robot
+            .path
+            .crossings()
+            .iter()
+            .skip(self.crossing)
+            .take(2)
+            .map(|crossing| crossing.maneuver.id_intersection)
+            .collect();
+        ahead.dedup();
+        ahead
     }
 
     /// Takes in what its station told it since the last step.

@@ -309,5 +309,6 @@ pub fn parse(text: &str) -> Result<Scenario, ScenarioFileError> {
         goods,
         random_goods: file.random_goods,
         walkers,
+        tiling: None,
     })
 }

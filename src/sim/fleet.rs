@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::time::Duration;
 
 use coop_core::codes::StationType;
+use coop_core::keys::Selection;
 use coop_core::message::MessageKind;
 use coop_core::services::negotiation::Status;
 use coop_core::station::{Station as Core, StationEvent};
@@ -35,6 +36,10 @@ pub(super) trait Fleet {
     fn crossing_status(&self, station: usize) -> Status {
         self.look(station, Core::crossing_status)
     }
+
+    /// Station `station` hears what `selections` cover from now on, where the fleet can
+    /// narrow what a station hears; elsewhere it hears the whole site.
+    fn listen_to(&mut self, station: usize, selections: &[Selection]) -> Result<(), SimError>;
 
     /// The events station `station` has had since the last call.
     fn take_events(&mut self, station: usize) -> Vec<StationEvent>;
@@ -71,6 +76,10 @@ impl Fleet for Lockstep {
 
     fn look<R>(&self, station: usize, look: impl FnOnce(&Core) -> R) -> R {
         look(self.station(station))
+    }
+
+    fn listen_to(&mut self, station: usize, selections: &[Selection]) -> Result<(), SimError> {
+        Ok(Lockstep::listen_to(self, station, selections)?)
     }
 
     fn take_events(&mut self, station: usize) -> Vec<StationEvent> {

@@ -8,6 +8,7 @@ use std::time::Duration;
 
 use coop_codecs::CodecId;
 use coop_core::codes::StationType;
+use coop_core::keys::Selection;
 use coop_core::message::MessageKind;
 use coop_core::station::{Station as Core, StationEvent};
 use coop_core::units::Timestamp;
@@ -150,6 +151,11 @@ impl Fleet for Live {
 
     fn look<R>(&self, station: usize, look: impl FnOnce(&Core) -> R) -> R {
         self.runtimes[station].inspect(look)
+    }
+
+    /// Live stations hear the whole site (their runtimes subscribe so).
+    fn listen_to(&mut self, _: usize, _: &[Selection]) -> Result<(), SimError> {
+        Ok(())
     }
 
     fn take_events(&mut self, station: usize) -> Vec<StationEvent> {

@@ -16,6 +16,7 @@ use std::time::Duration;
 use coop_codecs::CodecId;
 use coop_core::codes::{ObjectClass, StationType};
 use coop_core::ids::{IntersectionId, StationId};
+use coop_core::keys::{Scope, Selection, Tiling};
 use coop_core::message::{MessageKind, Motion};
 use coop_core::position::Position;
 use coop_core::random::SplitMix64;
@@ -36,7 +37,7 @@ use crate::runtime::{Lockstep, RuntimeError, Traffic};
 pub use coop_sim::{map, mission, motion, obstacles, path, sensors, site, svg, world};
 use driver::{Driver, STILL, Start};
 use fleet::Fleet;
-pub use scenario::{RobotSpec, Scenario, ScenarioError};
+pub use scenario::{AWARENESS_RADIUS, RobotSpec, Scenario, ScenarioError};
 
 /// Who decides at intersections in a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -190,15 +191,16 @@ pub async fn run_watched(
     watch: impl FnMut(f64),
 ) -> Result<RunReport, SimError> {
     let bus = MemoryBus::new(options.netem, options.seed)?;
-    let fleet = Lockstep::new(bus, &scenario.name, options.codec);
+    let fleet = Lockstep::new(bus, &scenario.name, options.codec).tiled(scenario.tiling);
     drive(scenario, policy, options, fleet, watch).await
 }
 
 /// Runs `scenario` under `policy` on the wall clock, every robot (and supervisor beacon) a
 /// real Zenoh peer on 127.0.0.1 with its own core station and tokio runtime driver; the
 /// network is the machine's loopback, so `options.netem` and `options.seed`'s network
-/// draws do not apply (the seed still places the goods). Not deterministic: messages
-/// arrive when they do. Call it inside a multi-threaded tokio runtime.
+/// draws do not apply (the seed still places the goods), and every station hears the
+/// whole site, tiled or not. Not deterministic: messages arrive when they do. Call it
+/// inside a multi-threaded tokio runtime.
 ///
 /// # Errors
 /// As [`run`], and [`SimError::Live`] when the peers cannot be opened, do not find each
@@ -228,7 +230,7 @@ async fn drive(
     let total = options.duration.as_secs_f64().max(f64::MIN_POSITIVE);
     let mut second = 0;
     while run.elapsed() < options.duration && !run.drivers.iter().all(|driver| driver.done) {
-        run.step(options.step).await;
+        run.step(options.step).await?;
         let elapsed = run.elapsed();
         if elapsed.as_secs() > second {
             second = elapsed.as_secs();
@@ -251,6 +253,9 @@ struct Run<'a, F> {
     last_step: Option<Timestamp>,
     /// When trajectories last got a point, s into the run.
     last_point: Option<f64>,
+    /// Where each robot was, and the intersections ahead of it, when it last chose what to
+    /// hear, on a tiled site.
+    heard_from: Vec<Option<(Point2<f64>, Vec<IntersectionId>)>>,
     world: World,
     drivers: Vec<Driver>,
     /// Pairs of robots now inside one zone with conflicting maneuvers.
@@ -297,7 +302,12 @@ impl<'a, F: Fleet> Run<'a, F> {
                 let id = supervisor_of(intersection.id);
                 let core = Core::new(config.clone(), id, StationType::Beacon)?;
                 let station = fleet.add(core, StationType::Beacon).await?;
-                let centre = position(map.waypoint(intersection.node));
+                let centre = map.waypoint(intersection.node);
+                if let Some(tiling) = scenario.tiling {
+                    let near = neighbourhood(tiling, centre, &[intersection.id]);
+                    fleet.listen_to(station, &near)?;
+                }
+                let centre = position(centre);
                 fleet.input(station, |core, now| core.handle_pose(now, centre, None));
             }
         }
@@ -316,6 +326,7 @@ impl<'a, F: Fleet> Run<'a, F> {
             start,
             last_step: None,
             last_point: None,
+            heard_from: vec![None; scenario.robots.len()],
             world,
             drivers,
             in_conflict: Vec::new(),
@@ -329,7 +340,7 @@ impl<'a, F: Fleet> Run<'a, F> {
     }
 
     /// One step of the world, then of the network up to its end.
-    async fn step(&mut self, step: Duration) {
+    async fn step(&mut self, step: Duration) -> Result<(), SimError> {
         let now = self.fleet.now();
         let t = now.since(self.start).as_secs_f64();
         // On the wall clock a step may start late: the world moves as far as time did, but
@@ -362,6 +373,18 @@ impl<'a, F: Fleet> Run<'a, F> {
             let (point, heading) = robot.path.pose(robot.motion.along);
             let pose = (position(point), motion(heading, robot.motion.speed));
             let seen = lidar(&robot.body(), &bodies, observation);
+            if let Some(tiling) = self.scenario.tiling {
+                let heard = &mut self.heard_from[index];
+                let ahead = driver.intersections_ahead(robot);
+                let quarter = f64::from(tiling.size()) / 4.0;
+                if heard.as_ref().is_none_or(|(from, heard_ahead)| {
+                    (point - from).norm() >= quarter || *heard_ahead != ahead
+                }) {
+                    let near = neighbourhood(tiling, point, &ahead);
+                    context.fleet.listen_to(driver.station, &near)?;
+                    *heard = Some((point, ahead));
+                }
+            }
             context.fleet.input(driver.station, |core, now| {
                 core.handle_pose(now, pose.0, pose.1);
                 // A detection the core refuses is counted there; the rest is used.
@@ -401,6 +424,7 @@ impl<'a, F: Fleet> Run<'a, F> {
             &mut self.report,
         );
         self.fleet.advance(step).await;
+        Ok(())
     }
 
     /// Records robot `index`'s step (a trajectory point if `record`) and starts its next
@@ -598,6 +622,29 @@ fn station_config(scenario: &Scenario, policy: SimPolicy) -> StationConfig {
 
 fn supervisor_of(intersection: IntersectionId) -> StationId {
     StationId(SUPERVISOR_ID.0 + u32::from(intersection.0))
+}
+
+/// What a station at `point` of a tiled site hears: CAM and CPM of the tiles within
+/// [`AWARENESS_RADIUS`] of it, the negotiations at the `intersections` it is about to
+/// cross (DESIGN §4: subscribed on the approach, dropped after), and every alert of the
+/// site. A station chooses again once it has moved a quarter tile, so the reach has that
+/// much to spare.
+fn neighbourhood(
+    tiling: Tiling,
+    point: Point2<f64>,
+    intersections: &[IntersectionId],
+) -> Vec<Selection> {
+    let reach = AWARENESS_RADIUS + f64::from(tiling.size()) / 4.0;
+    let tiles = tiling.around(&position(point), reach);
+    let intersections = intersections
+        .iter()
+        .map(|&i| Selection::any(Scope::Intersection(i)));
+    tiles
+        .into_iter()
+        .map(|tile| Selection::any(Scope::Tile(tile)))
+        .chain(intersections)
+        .chain([Selection::of(MessageKind::Denm, Scope::Site)])
+        .collect()
 }
 
 /// A path of one point: a robot with nothing to do.

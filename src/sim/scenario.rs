@@ -4,6 +4,7 @@
 
 use coop_core::codes::ObjectClass;
 use coop_core::ids::{IntersectionId, TrackId};
+use coop_core::keys::Tiling;
 use coop_sim::map::{Map, MapError, NodeId};
 use coop_sim::mission::Mission;
 use coop_sim::motion::Limits;
@@ -28,7 +29,17 @@ pub struct Scenario {
     pub random_goods: usize,
     /// Pedestrians.
     pub walkers: Vec<Walker>,
+    /// How the site is cut into tiles for awareness: robots publish CAM and CPM under
+    /// their tile and hear the tiles within [`AWARENESS_RADIUS`] (and the intersections
+    /// there); `None`: everyone hears the whole site.
+    pub tiling: Option<Tiling>,
 }
+
+/// How far round a robot it hears CAM, CPM and intersection traffic on a tiled site, m:
+/// twice what its lidar sees, 7 s and more at a robot's top speed.
+pub const AWARENESS_RADIUS: f64 = 15.0;
+/// The tile side of the grid, m.
+pub const GRID_TILE: u32 = 10;
 
 /// One robot of a scenario.
 #[derive(Debug, Clone, PartialEq)]
@@ -151,6 +162,7 @@ fn on_crossroads(name: &str, trips: &[(usize, usize)]) -> Result<Scenario, Scena
         goods: Vec::new(),
         random_goods: 0,
         walkers: Vec::new(),
+        tiling: None,
     })
 }
 
@@ -279,6 +291,7 @@ pub fn bahnes(robots: usize) -> Result<Scenario, ScenarioError> {
         goods: Vec::new(),
         random_goods: 6,
         walkers: Vec::new(),
+        tiling: None,
     })
 }
 
@@ -373,6 +386,7 @@ pub fn obstacles() -> Result<Scenario, ScenarioError> {
         goods,
         random_goods: 0,
         walkers,
+        tiling: None,
     })
 }
 
@@ -450,5 +464,6 @@ pub fn grid(robots: usize) -> Result<Scenario, ScenarioError> {
         goods: Vec::new(),
         random_goods: 0,
         walkers: Vec::new(),
+        tiling: Tiling::new(GRID_TILE).ok(),
     })
 }
