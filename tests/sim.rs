@@ -247,6 +247,44 @@ async fn robots_on_a_grid_share_its_intersections_safely() {
     }
 }
 
+#[tokio::test]
+async fn on_a_tiled_grid_robots_handle_their_neighbourhood_not_the_fleet() {
+    let tiled = scenario::by_name("grid", Some(84)).expect("a valid built-in scenario");
+    assert!(tiled.tiling.is_some(), "the grid is tiled by default");
+    let mut site_wide = tiled.clone();
+    site_wide.tiling = None;
+    let options = SimOptions {
+        duration: Duration::from_secs(20),
+        ..SimOptions::default()
+    };
+    let near = run(&tiled, SimPolicy::Priority, &options)
+        .await
+        .expect("a run");
+    let all = run(&site_wide, SimPolicy::Priority, &options)
+        .await
+        .expect("a run");
+    for report in [&near, &all] {
+        let summary = brief(report);
+        assert_eq!(report.collisions, 0, "{summary}");
+        assert_eq!(report.conflict_zone_violations, 0, "{summary}");
+        assert_eq!(report.entered_without_grant, 0, "{summary}");
+    }
+    // A 60 m square of 7 × 7 intersections: each robot hears some 40 × 40 m of it.
+    assert!(
+        near.deliveries * 2 < all.deliveries,
+        "tiled {} against site-wide {}",
+        near.deliveries,
+        all.deliveries
+    );
+    assert_eq!(
+        near,
+        run(&tiled, SimPolicy::Priority, &options)
+            .await
+            .expect("a run"),
+        "the same run again"
+    );
+}
+
 /// A report's counts, without the picture.
 fn brief(report: &RunReport) -> String {
     format!(

@@ -26,11 +26,138 @@ pub struct Body {
     pub radius: f64,
 }
 
+/// Bodies filed by square cells of the floor, so that "what is near here" costs what is
+/// near, not the size of the world. Queries give bodies in the order of the slice they
+/// were filed from, so that results (and ties) are those of a scan of the whole slice.
+#[derive(Debug, Clone)]
+pub struct Nearby<'a> {
+    bodies: &'a [Body],
+    cell: f64,
+    /// The cell of the south-west corner of the box round every body.
+    origin: (i64, i64),
+    columns: usize,
+    rows: usize,
+    /// The bodies' indices, cell by cell (row-major).
+    cells: Vec<Vec<usize>>,
+    largest_radius: f64,
+}
+
+impl<'a> Nearby<'a> {
+    /// Files `bodies` in cells `cell` metres a side.
+    pub fn new(bodies: &'a [Body], cell: f64) -> Self {
+        let cell = if cell.is_finite() && cell > 0.0 {
+            cell
+        } else {
+            1.0
+        };
+        let at = |body: &Body| {
+            (
+                (body.position.x / cell).floor() as i64,
+                (body.position.y / cell).floor() as i64,
+            )
+        };
+        let (mut low, mut high) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
+        for body in bodies {
+            let (x, y) = at(body);
+            low = (low.0.min(x), low.1.min(y));
+            high = (high.0.max(x), high.1.max(y));
+        }
+        let (columns, rows) = if bodies.is_empty() {
+            (0, 0)
+        } else {
+            let span = |a: i64, b: i64| usize::try_from(b - a + 1).unwrap_or(usize::MAX);
+            (span(low.0, high.0), span(low.1, high.1))
+        };
+        let mut cells = vec![Vec::new(); columns.saturating_mul(rows)];
+        for (index, body) in bodies.iter().enumerate() {
+            let (x, y) = at(body);
+            let (column, row) = ((x - low.0) as usize, (y - low.1) as usize);
+            cells[row * columns + column].push(index);
+        }
+        Self {
+            bodies,
+            cell,
+            origin: low,
+            columns,
+            rows,
+            cells,
+            largest_radius: bodies.iter().map(|b| b.radius).fold(0.0, f64::max),
+        }
+    }
+
+    /// The bodies filed.
+    pub fn all(&self) -> &'a [Body] {
+        self.bodies
+    }
+
+    /// Every body whose centre may be within `reach` of `point` (a few a little further),
+    /// in the order they were filed.
+    pub fn around(&self, point: Point2<f64>, reach: f64) -> Vec<&'a Body> {
+        self.indices_around(point, reach)
+            .into_iter()
+            .map(|index| &self.bodies[index])
+            .collect()
+    }
+
+    /// [`around`](Self::around), as indices into the slice filed.
+    pub fn indices_around(&self, point: Point2<f64>, reach: f64) -> Vec<usize> {
+        let mut indices: Vec<usize> = Vec::new();
+        if self.cells.is_empty() || reach.is_nan() || reach < 0.0 {
+            return indices;
+        }
+        let span = |centre: f64, low: i64, count: usize| {
+            let first = ((centre - reach) / self.cell).floor() as i64 - low;
+            let last = ((centre + reach) / self.cell).floor() as i64 - low;
+            let clamp = |n: i64| n.clamp(0, count as i64 - 1) as usize;
+            if last < 0 || first >= count as i64 {
+                None
+            } else {
+                Some(clamp(first)..=clamp(last))
+            }
+        };
+        let (Some(columns), Some(rows)) = (
+            span(point.x, self.origin.0, self.columns),
+            span(point.y, self.origin.1, self.rows),
+        ) else {
+            return indices;
+        };
+        for row in rows {
+            for column in columns.clone() {
+                indices.extend(&self.cells[row * self.columns + column]);
+            }
+        }
+        indices.sort_unstable();
+        indices
+    }
+
+    /// Every body that a robot of radius `own_radius` at `along` on `path` could touch
+    /// within `range` ahead (see [`nearest_ahead`]), and some more.
+    pub fn ahead(&self, path: &Path, along: f64, own_radius: f64, range: f64) -> Vec<&'a Body> {
+        let here = path.pose(along).0;
+        self.around(here, range + 2.0 * (own_radius + self.largest_radius))
+    }
+
+    /// Every body whose edge may be within `range` of `own`'s centre: what its lidar can
+    /// see.
+    pub fn in_range_of(&self, own: &Body, range: f64) -> Vec<&'a Body> {
+        self.around(own.position, range + self.largest_radius)
+    }
+
+    /// The largest radius of the bodies filed, m.
+    pub fn largest_radius(&self) -> f64 {
+        self.largest_radius
+    }
+}
+
 /// The lidar's view from `own`: every other body whose edge is within `range`, nearest
 /// first.
-pub fn lidar(own: &Body, others: &[Body], range: f64) -> Vec<Detection> {
+pub fn lidar<'a>(
+    own: &Body,
+    others: impl IntoIterator<Item = &'a Body>,
+    range: f64,
+) -> Vec<Detection> {
     let mut seen: Vec<(f64, Detection)> = others
-        .iter()
+        .into_iter()
         .filter(|other| other.track_id != own.track_id)
         .filter_map(|other| {
             let offset = other.position - own.position;
@@ -110,6 +237,40 @@ mod tests {
             speed: 0.0,
             radius: 0.3,
         }
+    }
+
+    #[test]
+    fn nearby_finds_what_a_scan_of_every_body_finds_in_the_same_order() {
+        use coop_core::random::SplitMix64;
+        let mut rng = SplitMix64::new(7);
+        let mut coordinate = || rng.up_to(std::time::Duration::from_secs(60)).as_secs_f64() - 20.0;
+        let bodies: Vec<Body> = (0..300)
+            .map(|n| body(n, ObjectClass::Iav, coordinate(), coordinate()))
+            .collect();
+        let nearby = Nearby::new(&bodies, 4.0);
+        for own in bodies.iter().step_by(7) {
+            for range in [0.0, 1.0, 5.0, 15.0] {
+                let everyone = lidar(own, &bodies, range);
+                let near = lidar(own, nearby.in_range_of(own, range), range);
+                assert_eq!(near, everyone, "{own:?}, {range}");
+            }
+            let by_scan: Vec<&Body> = bodies
+                .iter()
+                .filter(|b| (b.position - own.position).norm() <= 6.0)
+                .collect();
+            let found = nearby.around(own.position, 6.0);
+            assert!(by_scan.iter().all(|b| found.contains(b)), "{own:?}");
+            assert!(found.windows(2).all(|w| w[0].track_id < w[1].track_id));
+        }
+        assert!(
+            Nearby::new(&[], 4.0)
+                .around(Point2::origin(), 10.0)
+                .is_empty()
+        );
+        assert!(
+            nearby.around(Point2::new(1e6, 1e6), 10.0).is_empty(),
+            "far off the box"
+        );
     }
 
     #[test]

@@ -8,7 +8,10 @@ use coop_core::ids::TrackId;
 use crate::motion::{Limits, Motion};
 use crate::obstacles::Walker;
 use crate::path::Path;
-use crate::sensors::{Body, free_distance};
+use crate::sensors::{Body, Nearby, free_distance};
+
+/// The side of the cells bodies are filed in to find their neighbours, m.
+pub const NEARBY_CELL: f64 = 4.0;
 
 /// How far the radar looks ahead, m.
 pub const RADAR_RANGE: f64 = 8.0;
@@ -81,10 +84,14 @@ impl World {
     /// command is "drive on". Robots see each other as they were at the start of the step.
     pub fn step(&mut self, dt: f64, commands: &[Command]) {
         let bodies = self.bodies();
+        let nearby = Nearby::new(&bodies, NEARBY_CELL);
         for (index, robot) in self.robots.iter_mut().enumerate() {
             let command = commands.get(index).copied().unwrap_or_default();
-            let others = bodies.iter().filter(|body| body.track_id != robot.track_id);
             let along = robot.motion.along;
+            let near = nearby.ahead(&robot.path, along, robot.radius, RADAR_RANGE);
+            let others = near
+                .into_iter()
+                .filter(|body| body.track_id != robot.track_id);
             let ahead = free_distance(&robot.path, along, robot.radius, others, RADAR_RANGE)
                 .map(|free| along + (free - FOLLOWING_GAP).max(0.0));
             let stop_at = [ahead, command.hold_at, Some(robot.path.length())]
@@ -115,10 +122,14 @@ impl World {
     /// The pairs of bodies that touch now.
     pub fn contacts(&self) -> Vec<(Body, Body)> {
         let bodies = self.bodies();
+        let nearby = Nearby::new(&bodies, NEARBY_CELL);
         let mut contacts = Vec::new();
         for (i, a) in bodies.iter().enumerate() {
-            for b in &bodies[i + 1..] {
-                if (a.position - b.position).norm() < a.radius + b.radius {
+            let reach = a.radius + nearby.largest_radius();
+            // Each pair once, in the order of a scan of every pair.
+            for j in nearby.indices_around(a.position, reach) {
+                let b = &bodies[j];
+                if j > i && (a.position - b.position).norm() < a.radius + b.radius {
                     contacts.push((*a, *b));
                 }
             }

@@ -61,6 +61,10 @@ pub(super) struct SimArgs {
     /// Where `report.json` goes.
     #[arg(long, default_value = "target/coop-sim")]
     out: PathBuf,
+    /// Tiles of this many metres for CAM and CPM, robots hearing those round them; 0:
+    /// everyone hears the whole site. Default: the scenario's (grid: 10; others: 0).
+    #[arg(long)]
+    tiles: Option<u32>,
     /// Every robot a real Zenoh peer on 127.0.0.1, on the wall clock (the network is the
     /// machine's: --loss and --latency do not apply).
     #[arg(long)]
@@ -99,7 +103,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
     codec_of(args.codec)?;
     // A file if there is one by that name (or it looks like one), else a built-in.
     let path = std::path::Path::new(&args.scenario);
-    let scenario = if path.exists() || args.scenario.ends_with(".json") {
+    let mut scenario = if path.exists() || args.scenario.ends_with(".json") {
         if args.robots.is_some() {
             return Err(CliError::Sim(
                 "--robots is for built-in scenarios; a file lists its robots".to_owned(),
@@ -114,6 +118,15 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         return Err(CliError::Sim(
             "--loss must be within 0..=1, --seeds and --duration above 0".to_owned(),
         ));
+    }
+    match args.tiles {
+        Some(0) => scenario.tiling = None,
+        Some(size) => {
+            scenario.tiling = Some(
+                coop::keys::Tiling::new(size).map_err(|error| CliError::Sim(error.to_string()))?,
+            );
+        }
+        None => {}
     }
     if args.live && (args.loss > 0.0 || args.latency != DEFAULT_LATENCY) {
         return Err(CliError::Sim(
@@ -190,7 +203,13 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         }
     }
     let clock = if args.live { "wall" } else { "virtual" };
-    let report = serde_json::json!({ "scenario": scenario.name, "clock": clock, "runs": runs });
+    let tiles = scenario.tiling.map(|t| t.size());
+    let report = serde_json::json!({
+        "scenario": scenario.name,
+        "clock": clock,
+        "tile_size_m": tiles,
+        "runs": runs,
+    });
     std::fs::create_dir_all(&args.out)?;
     let path = args.out.join("report.json");
     let text = serde_json::to_string_pretty(&report).map_err(|e| CliError::Sim(e.to_string()))?;
@@ -240,6 +259,7 @@ fn run_json(report: &RunReport) -> serde_json::Value {
         "grants_returned": report.grants_returned,
         "urgent_requests": report.urgent_requests,
         "messages": per_kind(|t| t.messages),
+        "deliveries": report.deliveries,
         "bytes": per_kind(|t| t.bytes),
         "simulated_s": report.elapsed_s,
     })

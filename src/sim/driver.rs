@@ -14,7 +14,7 @@ use coop_core::units::{Distance, Eta, InformationQuality, ValidityDuration};
 use coop_sim::map::{LaneId, Map, NodeId, Route};
 use coop_sim::mission::Progress;
 use coop_sim::path::{Crossing, Path};
-use coop_sim::sensors::{Body, free_distance, nearest_ahead};
+use coop_sim::sensors::{Body, Nearby, free_distance, nearest_ahead};
 use coop_sim::world::{Command, FOLLOWING_GAP, RADAR_RANGE, Robot};
 use nalgebra::Point2;
 
@@ -41,8 +41,8 @@ pub(super) struct Step<'a, F> {
     pub(super) map: &'a Map,
     /// The goods among the bodies, as at the start of the step: what the radar sees standing that is not a robot.
     pub(super) goods: &'a [Body],
-    /// The robots among them.
-    pub(super) robots: &'a [Body],
+    /// The robots among them, filed by where they are.
+    pub(super) robots: &'a Nearby<'a>,
     pub(super) policy: SimPolicy,
     /// The step's length, s.
     pub(super) dt: f64,
@@ -413,20 +413,24 @@ impl Driver {
         // at the head of its queue only: a grant behind a robot still waiting at the line
         // could not be used, and would hold that robot up (head-of-line deadlock).
         let idle = fleet.crossing_status(self.station) == Status::Idle;
-        let others = || step.robots.iter().filter(|b| b.track_id != robot.track_id);
-        let head = free_distance(&robot.path, along, robot.radius, others(), REQUEST_DISTANCE)
-            .is_none_or(|free| along + free + FOLLOWING_GAP >= crossing.stop_line);
+        let (path, radius) = (&robot.path, robot.radius);
+        let other = |b: &&Body| b.track_id != robot.track_id;
+        let near = step.robots.ahead(path, along, radius, REQUEST_DISTANCE);
+        let head = free_distance(
+            path,
+            along,
+            radius,
+            near.into_iter().filter(other),
+            REQUEST_DISTANCE,
+        )
+        .is_none_or(|free| along + free + FOLLOWING_GAP >= crossing.stop_line);
         // Nor while a robot stands just past the zone, where it would have to stop: a robot
         // held inside the zone blocks everyone else's way (gridlock).
-        let exit_room = 2.0 * robot.radius + FOLLOWING_GAP;
-        let box_clear = free_distance(
-            &robot.path,
-            crossing.zone_start,
-            robot.radius,
-            others().filter(|b| b.speed < STILL),
-            crossing.zone_end - crossing.zone_start + exit_room,
-        )
-        .is_none();
+        let exit_room = 2.0 * radius + FOLLOWING_GAP;
+        let span = crossing.zone_end - crossing.zone_start + exit_room;
+        let near = step.robots.ahead(path, crossing.zone_start, radius, span);
+        let standing = near.into_iter().filter(other).filter(|b| b.speed < STILL);
+        let box_clear = free_distance(path, crossing.zone_start, radius, standing, span).is_none();
         if idle && head && box_clear && along >= crossing.stop_line - REQUEST_DISTANCE {
             let seconds = (crossing.stop_line - along).max(0.0) / robot.limits.max_speed;
             if let Ok(eta) = Eta::from_seconds(seconds).or_else(|_| Eta::new(0)) {
@@ -542,11 +546,13 @@ const LANDING_ROOM_UPSTREAM: f64 = 6.0;
 /// `width`): no robot in that lane near where it joins it, nor coming up the lane towards
 /// it (which could reach the landing while it crosses over; standing robots included, as
 /// they may start). Robots in other lanes, such as one waiting behind it, do not count.
-pub(super) fn landing_clear(path: &Path, robot: &Robot, bodies: &[Body], width: f64) -> bool {
+pub(super) fn landing_clear(path: &Path, robot: &Robot, robots: &Nearby<'_>, width: f64) -> bool {
     let Some(leg) = path.legs().first() else {
         return true;
     };
     let landing = path.pose(leg.start).0;
+    let reach = LANDING_ROOM.max(LANDING_ROOM_UPSTREAM) + robots.largest_radius() + robot.radius;
+    let bodies = robots.around(landing, reach);
     // Just past the vertex: the lane's heading, not the crossing-over's.
     let heading = path.pose((leg.start + 1e-3).min(leg.end)).1;
     let along_lane = nalgebra::Vector2::new(heading.cos(), heading.sin());

@@ -50,6 +50,9 @@ pub(super) trait Fleet {
     /// Messages published, over all stations.
     fn published(&self) -> u64;
 
+    /// Message copies handed to stations, over all stations.
+    fn delivered(&self) -> u64;
+
     /// Messages and bytes published, per kind.
     fn traffic(&self) -> BTreeMap<MessageKind, Traffic>;
 
@@ -96,6 +99,10 @@ impl Fleet for Lockstep {
 
     fn published(&self) -> u64 {
         self.bus().stats().published
+    }
+
+    fn delivered(&self) -> u64 {
+        self.bus().stats().delivered
     }
 
     fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {

@@ -183,6 +183,13 @@ impl Fleet for Live {
             .sum()
     }
 
+    fn delivered(&self) -> u64 {
+        self.runtimes
+            .iter()
+            .map(|runtime| runtime.network().stats().received)
+            .sum()
+    }
+
     fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {
         let tallies: Vec<_> = self.runtimes.iter().map(Runtime::traffic).collect();
         Traffic::sum(&tallies)

@@ -27,9 +27,9 @@ use coop_sim::map::{LaneId, NodeId};
 use coop_sim::mission::Progress;
 use coop_sim::obstacles::scatter_goods;
 use coop_sim::path::{Crossing, Path};
-use coop_sim::sensors::lidar;
+use coop_sim::sensors::{Nearby, lidar};
 use coop_sim::svg::Picture;
-use coop_sim::world::{Command, Robot, World};
+use coop_sim::world::{Command, NEARBY_CELL, Robot, World};
 use coop_transport::memory::{MemoryBus, Netem};
 use nalgebra::Point2;
 
@@ -119,6 +119,9 @@ pub struct RunReport {
     pub urgent_requests: u64,
     /// Messages published, over all kinds.
     pub messages: u64,
+    /// Message copies handed to stations that subscribed to them (what the stations had
+    /// to decode and handle): tiled sites keep this growing with local density.
+    pub deliveries: u64,
     /// Messages and encoded bytes, per kind.
     pub traffic: BTreeMap<MessageKind, Traffic>,
     /// The simulated time the run took, s.
@@ -357,6 +360,8 @@ impl<'a, F: Fleet> Run<'a, F> {
         let bodies = self.world.bodies();
         let goods = driver::of_class(&bodies, ObjectClass::Object);
         let robots = driver::of_class(&bodies, ObjectClass::Iav);
+        let robots = Nearby::new(&robots, NEARBY_CELL);
+        let nearby = Nearby::new(&bodies, NEARBY_CELL);
         let mut context = driver::Step {
             map: &self.scenario.map,
             goods: &goods,
@@ -372,7 +377,8 @@ impl<'a, F: Fleet> Run<'a, F> {
             let robot = &mut self.world.robots[index];
             let (point, heading) = robot.path.pose(robot.motion.along);
             let pose = (position(point), motion(heading, robot.motion.speed));
-            let seen = lidar(&robot.body(), &bodies, observation);
+            let body = robot.body();
+            let seen = lidar(&body, nearby.in_range_of(&body, observation), observation);
             if let Some(tiling) = self.scenario.tiling {
                 let heard = &mut self.heard_from[index];
                 let ahead = driver.intersections_ahead(robot);
@@ -498,6 +504,7 @@ impl<'a, F: Fleet> Run<'a, F> {
         }
         report.collisions = self.world.collisions;
         report.messages = self.fleet.published();
+        report.deliveries = self.fleet.delivered();
         report.traffic = self.fleet.traffic();
         report.elapsed_s = t;
         self.fleet.close().await?;
@@ -526,6 +533,7 @@ fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) -> RunReport 
         grants_returned: 0,
         urgent_requests: 0,
         messages: 0,
+        deliveries: 0,
         traffic: BTreeMap::new(),
         elapsed_s: 0.0,
         picture: Picture {
@@ -681,11 +689,13 @@ fn count_conflicts(
     report: &mut RunReport,
 ) {
     let mut now_in_conflict = Vec::new();
-    for (a, first) in drivers.iter().enumerate() {
-        for (b, second) in drivers.iter().enumerate().skip(a + 1) {
-            let (Some(x), Some(y)) = (first.inside, second.inside) else {
-                continue;
-            };
+    let inside: Vec<(usize, Crossing)> = drivers
+        .iter()
+        .enumerate()
+        .filter_map(|(index, driver)| Some((index, driver.inside?)))
+        .collect();
+    for (n, &(a, x)) in inside.iter().enumerate() {
+        for &(b, y) in &inside[n + 1..] {
             let (pa, pb) = (&world.robots[a], &world.robots[b]);
             let within = |robot: &Robot, crossing: &Crossing| {
                 robot.motion.along >= crossing.zone_start && robot.motion.along < crossing.zone_end
