@@ -85,6 +85,9 @@ pub struct Map {
     /// The lanes leaving each waypoint.
     leaving: Vec<Vec<LaneId>>,
     intersections: Vec<Intersection>,
+    /// The intersection at each waypoint, if any (its index in `intersections`): routing
+    /// asks at every lane it weighs.
+    intersection_of: Vec<Option<usize>>,
 }
 
 /// A way from one waypoint to another: its lanes in order.
@@ -125,12 +128,19 @@ impl Map {
             }
             leaving[lane.from.0].push(LaneId(index));
         }
-        let map = Self {
+        let mut map = Self {
+            intersection_of: vec![None; waypoints.len()],
             waypoints,
             lanes,
             leaving,
             intersections,
         };
+        // The first at a waypoint, should there be two (which the check refuses).
+        for (index, intersection) in map.intersections.iter().enumerate().rev() {
+            if let Some(slot) = map.intersection_of.get_mut(intersection.node.0) {
+                *slot = Some(index);
+            }
+        }
         map.check_intersections()?;
         Ok(map)
     }
@@ -226,7 +236,8 @@ impl Map {
 
     /// The intersection built around `node`, if any.
     pub fn intersection_at(&self, node: NodeId) -> Option<&Intersection> {
-        self.intersections.iter().find(|i| i.node == node)
+        let index = (*self.intersection_of.get(node.0)?)?;
+        self.intersections.get(index)
     }
 
     /// A lane's length, m.

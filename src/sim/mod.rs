@@ -320,6 +320,16 @@ impl<'a, F: Fleet> Run<'a, F> {
             .map(|b| (b.position, b.radius))
             .collect();
         report.picture.walks = world.walkers.iter().map(|w| (w.from, w.to)).collect();
+        // Before the first step: a station still hearing the whole site would be handed
+        // every robot's first messages.
+        let mut heard_from = vec![None; scenario.robots.len()];
+        if let Some(tiling) = scenario.tiling {
+            for ((driver, robot), heard) in drivers.iter().zip(&world.robots).zip(&mut heard_from) {
+                let point = robot.path.pose(robot.motion.along).0;
+                let ahead = driver.intersections_ahead(robot);
+                keep_hearing(&mut fleet, tiling, driver.station, heard, point, ahead)?;
+            }
+        }
         let start = fleet.now();
         Ok(Self {
             scenario,
@@ -329,7 +339,7 @@ impl<'a, F: Fleet> Run<'a, F> {
             start,
             last_step: None,
             last_point: None,
-            heard_from: vec![None; scenario.robots.len()],
+            heard_from,
             world,
             drivers,
             in_conflict: Vec::new(),
@@ -380,16 +390,9 @@ impl<'a, F: Fleet> Run<'a, F> {
             let body = robot.body();
             let seen = lidar(&body, nearby.in_range_of(&body, observation), observation);
             if let Some(tiling) = self.scenario.tiling {
-                let heard = &mut self.heard_from[index];
                 let ahead = driver.intersections_ahead(robot);
-                let quarter = f64::from(tiling.size()) / 4.0;
-                if heard.as_ref().is_none_or(|(from, heard_ahead)| {
-                    (point - from).norm() >= quarter || *heard_ahead != ahead
-                }) {
-                    let near = neighbourhood(tiling, point, &ahead);
-                    context.fleet.listen_to(driver.station, &near)?;
-                    *heard = Some((point, ahead));
-                }
+                let heard = &mut self.heard_from[index];
+                keep_hearing(context.fleet, tiling, driver.station, heard, point, ahead)?;
             }
             context.fleet.input(driver.station, |core, now| {
                 core.handle_pose(now, pose.0, pose.1);
@@ -630,6 +633,28 @@ fn station_config(scenario: &Scenario, policy: SimPolicy) -> StationConfig {
 
 fn supervisor_of(intersection: IntersectionId) -> StationId {
     StationId(SUPERVISOR_ID.0 + u32::from(intersection.0))
+}
+
+/// Has robot station `station`, at `point` with the intersections `ahead` to cross, hear
+/// its [`neighbourhood`] on a tiled site: again whenever it has moved a quarter tile from
+/// where it chose (`heard`) or has other intersections ahead.
+fn keep_hearing(
+    fleet: &mut impl Fleet,
+    tiling: Tiling,
+    station: usize,
+    heard: &mut Option<(Point2<f64>, Vec<IntersectionId>)>,
+    point: Point2<f64>,
+    ahead: Vec<IntersectionId>,
+) -> Result<(), SimError> {
+    let quarter = f64::from(tiling.size()) / 4.0;
+    let stale = heard.as_ref().is_none_or(|(from, heard_ahead)| {
+        (point - from).norm() >= quarter || *heard_ahead != ahead
+    });
+    if stale {
+        fleet.listen_to(station, &neighbourhood(tiling, point, &ahead))?;
+        *heard = Some((point, ahead));
+    }
+    Ok(())
 }
 
 /// What a station at `point` of a tiled site hears: CAM and CPM of the tiles within

@@ -3,7 +3,7 @@
 
 use coop_core::codes::StationType;
 use coop_core::ids::{IntersectionId, SequenceNumber, StationId};
-use coop_core::keys::{Scope, Selection, Site, Topic};
+use coop_core::keys::{Scope, Selection, Site, Tile, Topic};
 use coop_core::message::MessageKind;
 use coop_transport::keyexpr::{includes, validate_expr, validate_key};
 use proptest::prelude::*;
@@ -16,8 +16,18 @@ fn intersection() -> impl Strategy<Value = IntersectionId> {
     (0u16..3).prop_map(IntersectionId)
 }
 
+fn tile() -> impl Strategy<Value = Tile> {
+    (prop_oneof![Just(10u16), Just(25)], -2i32..2, -2i32..2).prop_map(|(size, x, y)| Tile {
+        size,
+        x,
+        y,
+    })
+}
+
 fn topic() -> impl Strategy<Value = Topic> {
     prop_oneof![
+        (tile(), station()).prop_map(|(tile, station)| Topic::TileCam { tile, station }),
+        (tile(), station()).prop_map(|(tile, station)| Topic::TileCpm { tile, station }),
         station().prop_map(|station| Topic::Cam { station }),
         station().prop_map(|station| Topic::Cpm { station }),
         (station(), 0u16..3).prop_map(|(station, s)| Topic::Denm {
@@ -47,6 +57,7 @@ fn selection() -> impl Strategy<Value = Selection> {
         station().prop_map(Scope::Station),
         intersection().prop_map(Scope::Intersection),
         station().prop_map(Scope::AddressedTo),
+        tile().prop_map(Scope::Tile),
     ];
     (kind, scope).prop_map(|(kind, scope)| Selection { kind, scope })
 }
