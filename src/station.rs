@@ -496,6 +496,25 @@ impl Station {
         })
     }
 
+    /// Calls `callback` for each message any of `selections` covers, on the transport's
+    /// thread, as [`on`](Self::on) does for one kind.
+    pub fn on_many<F>(
+        &self,
+        selections: &[Selection],
+        callback: F,
+    ) -> Result<Listener, StationError>
+    where
+        F: Fn(Received<Message>) + Send + Sync + 'static,
+    {
+        let declarations = self.listen(selections, Some, move |received| {
+            callback(received);
+            Handed::Taken
+        })?;
+        Ok(Listener {
+            _declarations: declarations,
+        })
+    }
+
     fn queue<T: Send + 'static>(
         &self,
         selections: &[Selection],

@@ -2,6 +2,8 @@
 //! messages, really encoded, and one loop advances time from one thing to do to the next.
 //! The same seed gives the same run, so scenario tests and the simulator can replay it.
 
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use coop_codecs::CodecId;
@@ -14,14 +16,21 @@ use coop_core::units::Timestamp;
 use coop_transport::memory::MemoryBus;
 
 use super::{RuntimeError, Traffic};
-use crate::station::{Station, Subscription};
+use crate::station::{Listener, Station};
+
+/// What a station was handed and has not taken in yet: filled as the bus delivers (on
+/// this thread, during `advance_to`), emptied at the step that follows. Plain and
+/// unbounded: no channel between two calls on one thread.
+type Inbox = Arc<Mutex<VecDeque<Message>>>;
 
 /// One station of a [`Lockstep`] run.
 #[derive(Debug)]
 struct Member {
     core: Core,
     network: Station,
-    inbound: Subscription<Message>,
+    inbox: Inbox,
+    /// The subscriptions that fill `inbox`.
+    listener: Listener,
     events: Vec<(Timestamp, StationEvent)>,
     /// The core's next wake-up, as of its last step (asking every core at every event of
     /// a large run is most of the run's time).
@@ -53,9 +62,14 @@ impl Member {
     /// Hands the core what arrived.
     fn receive(&mut self, now: Timestamp) {
         let mut any = false;
-        while let Some(received) = self.inbound.try_recv() {
+        loop {
+            // Not locked while the core works.
+            let next = lock(&self.inbox).pop_front();
+            let Some(message) = next else {
+                break;
+            };
             // A refused DENM is counted by the core.
-            let _ = self.core.handle_message(now, &received.message);
+            let _ = self.core.handle_message(now, &message);
             self.flush(now);
             any = true;
         }
@@ -113,11 +127,13 @@ impl Lockstep {
             .build()
             .await
             .map_err(RuntimeError::Station)?;
-        let inbound = network.subscribe_all(Selection::ALL)?;
+        let inbox = Inbox::default();
+        let listener = listen(&network, &inbox, &[Selection::ALL])?;
         self.members.push(Member {
             core,
             network,
-            inbound,
+            inbox,
+            listener,
             wakeup,
             events: Vec::new(),
             publish_failures: 0,
@@ -127,7 +143,8 @@ impl Lockstep {
     }
 
     /// Station `index` hears, from now on, what `selections` cover (in place of what it
-    /// heard: at first, the whole site). What it was handed before is taken in first.
+    /// heard: at first, the whole site). What it was handed before stays, to be taken in
+    /// at the next step.
     ///
     /// # Errors
     /// [`RuntimeError`] when a selection is empty or the bus refuses the subscription;
@@ -140,11 +157,8 @@ impl Lockstep {
         index: usize,
         selections: &[Selection],
     ) -> Result<(), RuntimeError> {
-        let now = self.now();
         let member = &mut self.members[index];
-        let inbound = member.network.subscribe_many(selections)?;
-        member.receive(now);
-        member.inbound = inbound;
+        member.listener = listen(&member.network, &member.inbox, selections)?;
         Ok(())
     }
 
@@ -236,6 +250,25 @@ impl Lockstep {
             }
         }
     }
+}
+
+/// Subscribes `network` to `selections`, each message handed going to `inbox`.
+fn listen(
+    network: &Station,
+    inbox: &Inbox,
+    selections: &[Selection],
+) -> Result<Listener, RuntimeError> {
+    let inbox = Arc::clone(inbox);
+    Ok(network.on_many(selections, move |received| {
+        lock(&inbox).push_back(received.message);
+    })?)
+}
+
+/// A poisoned inbox only means a panic elsewhere on this thread: keep what came.
+fn lock(inbox: &Inbox) -> std::sync::MutexGuard<'_, VecDeque<Message>> {
+    inbox
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 fn to_timestamp(time: Duration) -> Timestamp {

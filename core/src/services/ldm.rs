@@ -172,6 +172,50 @@ pub enum LdmChange {
     },
 }
 
+/// When the entries of one table were heard, earliest first, so that the next expiry is
+/// the front of a queue and not a search of every entry (a station hearing many asks at
+/// every step). Each time an entry is heard its time is pushed; times only grow, so the
+/// queue stays in order. A pushed time that an entry has since replaced is dropped once it
+/// reaches the front ([`HeardTimes::prune`]).
+#[derive(Debug, Clone)]
+struct HeardTimes<K> {
+    queue: VecDeque<(Timestamp, K)>,
+}
+
+impl<K: Copy> HeardTimes<K> {
+    fn new() -> Self {
+        Self {
+            queue: VecDeque::new(),
+        }
+    }
+
+    fn push(&mut self, heard_at: Timestamp, key: K) {
+        if self.queue.back().is_none_or(|(last, _)| *last <= heard_at) {
+            self.queue.push_back((heard_at, key));
+        } else {
+            // In order even if a caller's clock stepped back.
+            let at = self.queue.partition_point(|(t, _)| *t <= heard_at);
+            self.queue.insert(at, (heard_at, key));
+        }
+    }
+
+    /// Drops front times that are no longer their entry's (`current` gives the time an
+    /// entry was heard, if it is still in its table).
+    fn prune(&mut self, current: impl Fn(&K) -> Option<Timestamp>) {
+        while let Some((heard_at, key)) = self.queue.front() {
+            if current(key) == Some(*heard_at) {
+                return;
+            }
+            self.queue.pop_front();
+        }
+    }
+
+    /// When the entry heard longest ago was heard (once pruned).
+    fn earliest(&self) -> Option<Timestamp> {
+        self.queue.front().map(|(heard_at, _)| *heard_at)
+    }
+}
+
 /// The local dynamic map of one station.
 #[derive(Debug, Clone)]
 pub struct Ldm {
@@ -183,6 +227,9 @@ pub struct Ldm {
     events: BTreeMap<ActionId, KnownEvent>,
     claims: BTreeMap<(IntersectionId, StationId), Claim>,
     changes: VecDeque<LdmChange>,
+    stations_heard: HeardTimes<StationId>,
+    objects_heard: HeardTimes<StationId>,
+    claims_heard: HeardTimes<(IntersectionId, StationId)>,
 }
 
 impl Ldm {
@@ -196,7 +243,21 @@ impl Ldm {
             events: BTreeMap::new(),
             claims: BTreeMap::new(),
             changes: VecDeque::new(),
+            stations_heard: HeardTimes::new(),
+            objects_heard: HeardTimes::new(),
+            claims_heard: HeardTimes::new(),
         }
+    }
+
+    /// Drops the heard times that entries have since replaced or that left their tables.
+    fn prune_heard_times(&mut self) {
+        let (stations, objects, claims) = (&self.stations, &self.objects, &self.claims);
+        self.stations_heard
+            .prune(|id| stations.get(id).map(|known| known.heard_at));
+        self.objects_heard
+            .prune(|id| objects.get(id).map(|(_, heard_at, _)| *heard_at));
+        self.claims_heard
+            .prune(|key| claims.get(key).map(|claim| claim.heard_at));
     }
 
     /// A CAM heard at `now`.
@@ -209,6 +270,8 @@ impl Ldm {
             Some(known) => {
                 known.cam = cam.clone();
                 known.heard_at = now;
+                self.stations_heard.push(now, cam.station_id);
+                self.prune_heard_times();
             }
             None => {
                 self.stations.insert(
@@ -218,6 +281,7 @@ impl Ldm {
                         heard_at: now,
                     },
                 );
+                self.stations_heard.push(now, cam.station_id);
                 self.changes
                     .push_back(LdmChange::StationAppeared(cam.station_id));
             }
@@ -251,6 +315,8 @@ impl Ldm {
             .insert(reporter, (cpm.generation_time, now, objects))
             .map(|(_, _, objects)| objects)
             .unwrap_or_default();
+        self.objects_heard.push(now, reporter);
+        self.prune_heard_times();
         let after = &self.objects[&reporter].2;
         let tracks = |objects: &[KnownObject]| -> Vec<TrackId> {
             objects.iter().map(|o| o.object.track_id).collect()
@@ -304,6 +370,8 @@ impl Ldm {
         };
         let claiming = claim.is_claiming();
         self.claims.insert(key, claim);
+        self.claims_heard.push(now, key);
+        self.prune_heard_times();
         let (station, intersection) = (mcm.station_id, key.0);
         let change = match (was_claiming, claiming) {
             (false, true) => Some(LdmChange::Claimed {
@@ -350,6 +418,7 @@ impl Ldm {
             }
             alive
         });
+        self.prune_heard_times();
     }
 
     /// The next change for the application.
@@ -359,19 +428,15 @@ impl Ldm {
 
     /// When the next entry lapses.
     pub fn next_wakeup(&self) -> Option<Timestamp> {
-        let stations = self
-            .stations
-            .values()
-            .map(|s| s.heard_at.plus(self.config.station_ttl));
-        let objects = self
-            .objects
-            .values()
-            .map(|(_, heard_at, _)| heard_at.plus(self.config.object_ttl));
-        let claims = self
-            .claims
-            .values()
-            .map(|c| c.heard_at.plus(self.config.claim_ttl));
-        stations.chain(objects).chain(claims).min()
+        let config = &self.config;
+        [
+            (self.stations_heard.earliest(), config.station_ttl),
+            (self.objects_heard.earliest(), config.object_ttl),
+            (self.claims_heard.earliest(), config.claim_ttl),
+        ]
+        .into_iter()
+        .filter_map(|(heard_at, ttl)| Some(heard_at?.plus(ttl)))
+        .min()
     }
 
     /// The stations known, by id.

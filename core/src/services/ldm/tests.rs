@@ -241,3 +241,55 @@ fn claims_are_made_released_and_lapse() {
     );
     assert_eq!(map.claims(i).count(), 0);
 }
+
+/// The next wake-up by a search of every entry: what the queues of heard times must give.
+fn searched_wakeup(map: &Ldm) -> Option<Timestamp> {
+    let config = map.config;
+    let stations = map
+        .stations
+        .values()
+        .map(|s| s.heard_at.plus(config.station_ttl));
+    let objects = map
+        .objects
+        .values()
+        .map(|(_, heard_at, _)| heard_at.plus(config.object_ttl));
+    let claims = map
+        .claims
+        .values()
+        .map(|c| c.heard_at.plus(config.claim_ttl));
+    stations.chain(objects).chain(claims).min()
+}
+
+#[test]
+fn the_next_wake_up_is_the_earliest_expiry_of_any_entry_through_refreshes_and_lapses() {
+    use crate::random::SplitMix64;
+    for seed in 0..20 {
+        let mut rng = SplitMix64::new(seed);
+        let mut map = ldm();
+        let mut now = 0;
+        for _ in 0..400 {
+            now += rng.up_to(Duration::from_millis(120)).as_millis() as u64;
+            let station = 2 + (rng.up_to(Duration::from_millis(6)).as_millis() as u32);
+            match rng.up_to(Duration::from_millis(4)).as_millis() {
+                0 => map.handle_cam(ms(now), &cam(station, now, 1.0, 0.0)),
+                1 => map.handle_cpm(ms(now), &cpm(station, now, 0.0, 0.0, &[(1, 1.0, 0.0)])),
+                2 => map.handle_mcm(
+                    ms(now),
+                    &mcm(station, now, 3, crate::codes::ManeuverPhase::Request),
+                ),
+                _ => {
+                    // On time, as a driver calls it, or late.
+                    if let Some(wake) = map.next_wakeup() {
+                        now = now.max(wake.millis());
+                    }
+                    map.handle_timeout(ms(now));
+                }
+            }
+            assert_eq!(
+                map.next_wakeup(),
+                searched_wakeup(&map),
+                "seed {seed} at {now}"
+            );
+        }
+    }
+}
