@@ -285,6 +285,38 @@ async fn on_a_tiled_grid_robots_handle_their_neighbourhood_not_the_fleet() {
     );
 }
 
+#[test]
+fn the_bahnes_plan_enters_at_least_four_intersections_from_different_sides() {
+    use std::collections::{BTreeMap, BTreeSet};
+    let bahnes = scenario::by_name("bahnes", None).expect("a valid built-in scenario");
+    let map = &bahnes.map;
+    // For each intersection, the lanes the robots' planned routes enter it by.
+    let mut entered_by: BTreeMap<usize, BTreeSet<usize>> = BTreeMap::new();
+    for robot in &bahnes.robots {
+        let mut at = robot.start;
+        let rounds = if robot.mission.repeat { 2 } else { 1 };
+        let goals = robot.mission.goals.iter().cycle();
+        for &goal in goals.take(robot.mission.goals.len() * rounds) {
+            let route = map
+                .route(at, goal)
+                .expect("every goal of the plan is reachable");
+            for lane in route.lanes {
+                let end = map.lane(lane).to;
+                if map.intersection_at(end).is_some() {
+                    entered_by.entry(end.0).or_default().insert(lane.0);
+                }
+            }
+            at = goal;
+        }
+    }
+    let from_several_sides = entered_by.values().filter(|lanes| lanes.len() >= 2).count();
+    println!("intersections entered by each number of lanes: {entered_by:?}");
+    assert!(
+        from_several_sides >= 4,
+        "only {from_several_sides} intersections are entered from two sides or more"
+    );
+}
+
 /// A report's counts, without the picture.
 fn brief(report: &RunReport) -> String {
     format!(

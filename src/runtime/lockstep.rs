@@ -32,8 +32,8 @@ struct Member {
     /// The subscriptions that fill `inbox`.
     listener: Listener,
     events: Vec<(Timestamp, StationEvent)>,
-    /// The core's next wake-up, as of its last step (asking every core at every event of
-    /// a large run is most of the run's time).
+    /// The core's next wake-up, as of its last step (asking every core at every event
+    /// weighs on a run of thousands).
     wakeup: Option<Timestamp>,
     publish_failures: u64,
     traffic: BTreeMap<MessageKind, Traffic>,

@@ -39,7 +39,8 @@ const OBSTACLE_VALIDITY: u32 = 600;
 /// What every driver works with in one step of the world.
 pub(super) struct Step<'a, F> {
     pub(super) map: &'a Map,
-    /// The goods among the bodies, as at the start of the step: what the radar sees standing that is not a robot.
+    /// The goods among the bodies, as at the start of the step: what the radar sees
+    /// standing that is not a robot.
     pub(super) goods: &'a [Body],
     /// The robots among them, filed by where they are.
     pub(super) robots: &'a Nearby<'a>,

@@ -206,8 +206,9 @@ pub async fn run_watched(
 /// inside a multi-threaded tokio runtime.
 ///
 /// # Errors
-/// As [`run`], and [`SimError::Live`] when the peers cannot be opened, do not find each
-/// other within 10 s, or do not close.
+/// As [`run`], and [`SimError::Live`] when the peers cannot be opened or do not find each
+/// other within 10 s (peers that do not close at the end are logged, and the report
+/// kept).
 #[cfg(feature = "zenoh")]
 pub async fn run_live(
     scenario: &Scenario,
@@ -510,7 +511,11 @@ impl<'a, F: Fleet> Run<'a, F> {
         report.deliveries = self.fleet.delivered();
         report.traffic = self.fleet.traffic();
         report.elapsed_s = t;
-        self.fleet.close().await?;
+        // The run is over and counted: a peer that does not close cleanly is worth a
+        // warning, not the report.
+        if let Err(error) = self.fleet.close().await {
+            tracing::warn!(%error, "the run's stations did not all close");
+        }
         Ok(report)
     }
 }
