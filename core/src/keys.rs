@@ -150,28 +150,29 @@ impl Tiling {
     }
 
     /// Every tile that reaches within `radius` metres of `position` (the tiles a square of
-    /// side 2 × `radius` round it overlaps), west to east, south to north.
-    pub fn around(&self, position: &crate::position::Position, radius: f64) -> Vec<Tile> {
-        let side = f64::from(self.size);
+    /// side 2 × `radius` round it overlaps), west to east, south to north. Lazy: a huge
+    /// radius over small tiles costs only what is taken. A radius that is negative or not
+    /// a number counts as 0, one beyond 20 km (twice any site) as 20 km.
+    pub fn around(
+        &self,
+        position: &crate::position::Position,
+        radius: f64,
+    ) -> impl Iterator<Item = Tile> + use<> {
+        let (size, side) = (self.size, f64::from(self.size));
         let point = position.point();
-        // Far beyond any site (±10 km): the range of i32 tiles is never in doubt.
-        let radius = radius.clamp(0.0, 20_000.0);
-        let span = |centre: f64| {
+        let radius = if radius.is_nan() {
+            0.0
+        } else {
+            radius.clamp(0.0, 20_000.0)
+        };
+        // Within ±30 km over tiles of 1 m or more: always an i32.
+        let span = move |centre: f64| {
             let low = ((centre - radius) / side).floor() as i32;
             let high = ((centre + radius) / side).floor() as i32;
             low..=high
         };
-        let mut tiles = Vec::new();
-        for y in span(point.y) {
-            for x in span(point.x) {
-                tiles.push(Tile {
-                    size: self.size,
-                    x,
-                    y,
-                });
-            }
-        }
-        tiles
+        let columns = span(point.x);
+        span(point.y).flat_map(move |y| columns.clone().map(move |x| Tile { size, x, y }))
     }
 }
 
@@ -937,18 +938,20 @@ mod tests {
         assert_eq!(tiling.tile_of(&at(9.999, 10.0)), tile(0, 1));
         assert_eq!(tiling.tile_of(&at(-0.001, -10.0)), tile(-1, -1));
         assert_eq!(tiling.tile_of(&at(-10.001, 25.0)), tile(-2, 2));
+        let around = |x, y, radius| tiling.around(&at(x, y), radius).collect::<Vec<_>>();
+        assert_eq!(around(5.0, 5.0, 4.0), [tile(0, 0)], "within the tile");
         assert_eq!(
-            tiling.around(&at(5.0, 5.0), 4.0),
-            [tile(0, 0)],
-            "within the tile"
-        );
-        assert_eq!(
-            tiling.around(&at(1.0, 5.0), 4.0),
+            around(1.0, 5.0, 4.0),
             [tile(-1, 0), tile(0, 0)],
             "across the western edge"
         );
+        assert_eq!(around(5.0, 5.0, f64::NAN), [tile(0, 0)], "no reach");
+        assert_eq!(around(5.0, 5.0, -3.0), [tile(0, 0)], "no reach");
+        let one_metre = Tiling::new(1).expect("a valid size");
+        let far = one_metre.around(&at(0.0, 0.0), f64::INFINITY);
+        assert_eq!(far.take(3).count(), 3, "taken lazily from 40 001² tiles");
         // Every point within the radius lies in one of the tiles.
-        let round = tiling.around(&at(3.0, -2.0), 15.0);
+        let round = around(3.0, -2.0, 15.0);
         assert_eq!(round.len(), 16);
         for (dx, dy) in [
             (15.0, 0.0),

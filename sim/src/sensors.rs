@@ -29,16 +29,14 @@ pub struct Body {
 /// Bodies filed by square cells of the floor, so that "what is near here" costs what is
 /// near, not the size of the world. Queries give bodies in the order of the slice they
 /// were filed from, so that results (and ties) are those of a scan of the whole slice.
+/// Memory grows with the bodies, not with the area they spread over.
 #[derive(Debug, Clone)]
 pub struct Nearby<'a> {
     bodies: &'a [Body],
     cell: f64,
-    /// The cell of the south-west corner of the box round every body.
-    origin: (i64, i64),
-    columns: usize,
-    rows: usize,
-    /// The bodies' indices, cell by cell (row-major).
-    cells: Vec<Vec<usize>>,
+    /// Each body's cell (row, column) and index, in that order: a cell's bodies are one
+    /// run of it, found by binary search.
+    filed: Vec<((i64, i64), usize)>,
     largest_radius: f64,
 }
 
@@ -50,37 +48,24 @@ impl<'a> Nearby<'a> {
         } else {
             1.0
         };
-        let at = |body: &Body| {
-            (
-                (body.position.x / cell).floor() as i64,
-                (body.position.y / cell).floor() as i64,
-            )
-        };
-        let (mut low, mut high) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
-        for body in bodies {
-            let (x, y) = at(body);
-            low = (low.0.min(x), low.1.min(y));
-            high = (high.0.max(x), high.1.max(y));
-        }
-        let (columns, rows) = if bodies.is_empty() {
-            (0, 0)
-        } else {
-            let span = |a: i64, b: i64| usize::try_from(b - a + 1).unwrap_or(usize::MAX);
-            (span(low.0, high.0), span(low.1, high.1))
-        };
-        let mut cells = vec![Vec::new(); columns.saturating_mul(rows)];
-        for (index, body) in bodies.iter().enumerate() {
-            let (x, y) = at(body);
-            let (column, row) = ((x - low.0) as usize, (y - low.1) as usize);
-            cells[row * columns + column].push(index);
-        }
+        let mut filed: Vec<((i64, i64), usize)> = bodies
+            .iter()
+            .enumerate()
+            .map(|(index, body)| {
+                (
+                    (
+                        cell_of(body.position.y, cell),
+                        cell_of(body.position.x, cell),
+                    ),
+                    index,
+                )
+            })
+            .collect();
+        filed.sort_unstable();
         Self {
             bodies,
             cell,
-            origin: low,
-            columns,
-            rows,
-            cells,
+            filed,
             largest_radius: bodies.iter().map(|b| b.radius).fold(0.0, f64::max),
         }
     }
@@ -102,28 +87,31 @@ impl<'a> Nearby<'a> {
     /// [`around`](Self::around), as indices into the slice filed.
     pub fn indices_around(&self, point: Point2<f64>, reach: f64) -> Vec<usize> {
         let mut indices: Vec<usize> = Vec::new();
-        if self.cells.is_empty() || reach.is_nan() || reach < 0.0 {
+        if reach.is_nan() || reach < 0.0 {
             return indices;
         }
-        let span = |centre: f64, low: i64, count: usize| {
-            let first = ((centre - reach) / self.cell).floor() as i64 - low;
-            let last = ((centre + reach) / self.cell).floor() as i64 - low;
-            let clamp = |n: i64| n.clamp(0, count as i64 - 1) as usize;
-            if last < 0 || first >= count as i64 {
-                None
-            } else {
-                Some(clamp(first)..=clamp(last))
-            }
-        };
-        let (Some(columns), Some(rows)) = (
-            span(point.x, self.origin.0, self.columns),
-            span(point.y, self.origin.1, self.rows),
-        ) else {
-            return indices;
-        };
-        for row in rows {
-            for column in columns.clone() {
-                indices.extend(&self.cells[row * self.columns + column]);
+        let (rows, columns) = (
+            cell_of(point.y - reach, self.cell)..=cell_of(point.y + reach, self.cell),
+            cell_of(point.x - reach, self.cell)..=cell_of(point.x + reach, self.cell),
+        );
+        let span = rows.end().saturating_sub(*rows.start());
+        if span >= i64::try_from(self.filed.len()).unwrap_or(i64::MAX) {
+            // More rows than bodies: a pass over all of them is cheaper.
+            indices.extend(
+                self.filed
+                    .iter()
+                    .filter(|((row, column), _)| rows.contains(row) && columns.contains(column))
+                    .map(|&(_, index)| index),
+            );
+        } else {
+            for row in rows {
+                let first = self
+                    .filed
+                    .partition_point(|&(at, _)| at < (row, *columns.start()));
+                let run = self.filed[first..]
+                    .iter()
+                    .take_while(|&&(at, _)| at <= (row, *columns.end()));
+                indices.extend(run.map(|&(_, index)| index));
             }
         }
         indices.sort_unstable();
@@ -147,6 +135,11 @@ impl<'a> Nearby<'a> {
     pub fn largest_radius(&self) -> f64 {
         self.largest_radius
     }
+}
+
+/// The cell of a coordinate, in cells `cell` metres a side (saturating far out).
+fn cell_of(coordinate: f64, cell: f64) -> i64 {
+    (coordinate / cell).floor() as i64
 }
 
 /// The lidar's view from `own`: every other body whose edge is within `range`, nearest
@@ -271,6 +264,14 @@ mod tests {
             nearby.around(Point2::new(1e6, 1e6), 10.0).is_empty(),
             "far off the box"
         );
+        // Bodies far apart cost no more than bodies close together.
+        let apart = [
+            body(1, ObjectClass::Object, -9e6, 0.0),
+            body(2, ObjectClass::Object, 9e6, 3e6),
+        ];
+        let far = Nearby::new(&apart, 4.0);
+        assert_eq!(far.around(Point2::new(9e6, 3e6), 1.0), [&apart[1]]);
+        assert_eq!(far.around(Point2::origin(), 1e7).len(), 2);
     }
 
     #[test]

@@ -678,7 +678,6 @@ fn neighbourhood(
         .iter()
         .map(|&i| Selection::any(Scope::Intersection(i)));
     tiles
-        .into_iter()
         .map(|tile| Selection::any(Scope::Tile(tile)))
         .chain(intersections)
         .chain([Selection::of(MessageKind::Denm, Scope::Site)])
