@@ -70,11 +70,6 @@ impl<'a> Nearby<'a> {
         }
     }
 
-    /// The bodies filed.
-    pub fn all(&self) -> &'a [Body] {
-        self.bodies
-    }
-
     /// Every body whose centre may be within `reach` of `point` (a few a little further),
     /// in the order they were filed.
     pub fn around(&self, point: Point2<f64>, reach: f64) -> Vec<&'a Body> {
