@@ -87,8 +87,25 @@ impl<T: Copy + PartialEq> Index<T> {
     /// Every value filed under an expression that includes `key` (a valid key), appended to
     /// `out`; a value reached by two ways through `**` comes twice.
     pub(super) fn matches(&self, key: &str, out: &mut Vec<T>) {
-        let chunks: Vec<&str> = key.split('/').collect();
-        self.root.matches(&chunks, out);
+        // On the stack: every message published asks, and coop keys have ten chunks or
+        // fewer.
+        const ON_STACK: usize = 16;
+        let mut stack = [""; ON_STACK];
+        let mut count = 0;
+        let mut more = Vec::new();
+        for chunk in key.split('/') {
+            match stack.get_mut(count) {
+                Some(slot) => *slot = chunk,
+                None => more.push(chunk),
+            }
+            count += 1;
+        }
+        if more.is_empty() {
+            self.root.matches(&stack[..count], out);
+        } else {
+            let chunks: Vec<&str> = stack.iter().copied().chain(more).collect();
+            self.root.matches(&chunks, out);
+        }
     }
 }
 
@@ -169,6 +186,16 @@ mod tests {
                 .collect();
             assert_eq!(found(&index, key), expected, "{key}");
         }
+    }
+
+    #[test]
+    fn a_key_of_many_chunks_is_matched_whole() {
+        let mut index = Index::default();
+        let long = (0..40).map(|n| n.to_string()).collect::<Vec<_>>().join("/");
+        index.insert(&long, 1);
+        index.insert("0/**/39", 2);
+        index.insert("0/**/38", 3);
+        assert_eq!(found(&index, &long), vec![1, 2]);
     }
 
     #[test]

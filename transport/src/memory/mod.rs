@@ -19,8 +19,9 @@
 
 mod index;
 mod netem;
+mod queue;
 
-use std::collections::{BTreeMap, BinaryHeap, HashMap};
+use std::collections::{BTreeMap, HashMap};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, Weak};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -28,6 +29,7 @@ use coop_core::random::SplitMix64;
 use index::Index;
 use netem::LinkState;
 pub use netem::{Loss, Netem, NetemError};
+use queue::{Arrival, Queue};
 
 use crate::keyexpr::{includes, validate_expr, validate_key};
 use crate::{
@@ -99,7 +101,7 @@ struct State {
     tokens: BTreeMap<u64, Token>,
     /// Every open subscription: (endpoint, subscription id) by its key expression.
     subscriptions: Index<(EndpointId, u64)>,
-    queue: BinaryHeap<Pending>,
+    queue: Queue<Pending>,
     next_id: u64,
     stats: BusStats,
     closed: bool,
@@ -110,6 +112,7 @@ struct Endpoint {
     open: bool,
     /// Endpoints in different groups cannot reach each other.
     group: u32,
+    /// By id, rising (ids only grow, and each is pushed as it is made).
     subscriptions: Vec<(u64, String, Handler)>,
     watches: Vec<(u64, String, PresenceHandler)>,
 }
@@ -135,23 +138,11 @@ struct Pending {
     encoding: Arc<str>,
 }
 
-// The queue is a max-heap: the earliest arrival (then the earliest sent) is the greatest.
-impl Ord for Pending {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        (other.at, other.order).cmp(&(self.at, self.order))
+impl Arrival for Pending {
+    fn arrival(&self) -> (Duration, u64) {
+        (self.at, self.order)
     }
 }
-impl PartialOrd for Pending {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl PartialEq for Pending {
-    fn eq(&self, other: &Self) -> bool {
-        (self.at, self.order) == (other.at, other.order)
-    }
-}
-impl Eq for Pending {}
 
 /// Presence events to report once the bus is unlocked.
 type PresenceCalls = Vec<(PresenceHandler, Arc<str>, bool)>;
@@ -206,7 +197,7 @@ impl MemoryBus {
             endpoints: Vec::new(),
             tokens: BTreeMap::new(),
             subscriptions: Index::default(),
-            queue: BinaryHeap::new(),
+            queue: Queue::new(),
             next_id: 0,
             stats: BusStats::default(),
             closed: false,
@@ -285,7 +276,7 @@ impl MemoryBus {
 
     /// When the next queued message arrives, if any.
     pub fn next_arrival(&self) -> Option<Duration> {
-        lock(self.shared()).queue.peek().map(|p| p.at)
+        lock(self.shared()).queue.next_arrival()
     }
 
     /// Moves a virtual clock to `time` (never back), delivering every message due by then,
@@ -335,10 +326,7 @@ fn deliver_due(shared: &Shared, limit: Duration) -> u64 {
     loop {
         let (pending, handler) = {
             let mut state = lock(shared);
-            if state.queue.peek().is_none_or(|p| p.at > limit) {
-                return delivered;
-            }
-            let Some(pending) = state.queue.pop() else {
+            let Some(pending) = state.queue.pop_due(limit) else {
                 return delivered;
             };
             if matches!(shared.clock, Clock::Virtual) {
@@ -353,11 +341,12 @@ fn deliver_due(shared: &Shared, limit: Duration) -> u64 {
                 continue;
             }
             // If it is still open: one undeclared since is handed nothing more.
+            // Subscriptions are kept in the order of their (rising) ids.
             let handler = state.endpoint(to).and_then(|e| {
-                e.subscriptions
-                    .iter()
-                    .find(|(id, _, _)| *id == pending.subscription)
-                    .map(|(_, _, handler)| Arc::clone(handler))
+                let found = e
+                    .subscriptions
+                    .binary_search_by_key(&pending.subscription, |(id, _, _)| *id);
+                found.ok().map(|at| Arc::clone(&e.subscriptions[at].2))
             });
             let Some(handler) = handler else {
                 continue;
@@ -390,8 +379,8 @@ fn deliver_on_time(shared: &Arc<Shared>) {
         }
         let wait = state
             .queue
-            .peek()
-            .map(|p| p.at.saturating_sub(now(shared, &state)));
+            .next_arrival()
+            .map(|at| at.saturating_sub(now(shared, &state)));
         match wait {
             Some(Duration::ZERO) => continue,
             Some(wait) => drop(shared.wake.wait_timeout(state, wait)),
