@@ -401,7 +401,7 @@ impl Topic {
             .strip_prefix(PREFIX)
             .and_then(|rest| rest.strip_prefix('/'))
             .ok_or_else(|| KeyError::NotCoop(key.to_owned()))?;
-        let mut chunks = rest.split('/');
+        let mut chunks = Chunks(Some(rest));
         let site = chunks.next().unwrap_or_default();
         if !Site::is_valid(site) {
             return Err(KeyError::BadSite(site.to_owned()));
@@ -481,7 +481,30 @@ fn parse_station_type(chunk: &str) -> Option<StationType> {
 /// The chunks of a key after its site.
 struct ChunkParser<'a> {
     key: &'a str,
-    chunks: std::str::Split<'a, char>,
+    chunks: Chunks<'a>,
+}
+
+/// The `/`-separated chunks of a key, as `split('/')` gives them: a byte search, which
+/// costs a fraction of the general pattern search on keys this short (every message a
+/// station is handed has its key parsed).
+struct Chunks<'a>(Option<&'a str>);
+
+impl<'a> Iterator for Chunks<'a> {
+    type Item = &'a str;
+
+    fn next(&mut self) -> Option<&'a str> {
+        let rest = self.0?;
+        match rest.bytes().position(|b| b == b'/') {
+            Some(at) => {
+                self.0 = Some(&rest[at + 1..]);
+                Some(&rest[..at])
+            }
+            None => {
+                self.0 = None;
+                Some(rest)
+            }
+        }
+    }
 }
 
 impl<'a> ChunkParser<'a> {
@@ -752,6 +775,23 @@ mod tests {
                 "coop/v1/bahnes/tile/1000/-2147483648/2147483647/cpm/8",
             ]
         );
+    }
+
+    #[test]
+    fn chunks_are_those_of_split() {
+        for text in [
+            "",
+            "/",
+            "a",
+            "a/b",
+            "/a/",
+            "a//b",
+            "é/ü/",
+            "coop/v1/s/tile/10/-3/4/cam/7",
+        ] {
+            let chunks: Vec<&str> = Chunks(Some(text)).collect();
+            assert_eq!(chunks, text.split('/').collect::<Vec<_>>(), "{text:?}");
+        }
     }
 
     #[test]
