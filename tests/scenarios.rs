@@ -6,9 +6,11 @@ mod support;
 use std::collections::BTreeSet;
 use std::time::Duration;
 
+use coop::MessageKind;
 use coop::codec::CodecId;
 use coop::codes::{ObjectClass, StationType};
 use coop::ids::{ActionId, StationId};
+use coop::keys::{Scope, Selection};
 use coop::nalgebra::Point2;
 use coop::position::Position;
 use coop::runtime::Lockstep;
@@ -276,4 +278,59 @@ async fn four_robots_negotiate_one_intersection_over_a_lossy_network() {
             }
         }
     }
+}
+
+/// When station 2 (index 1) last heard a CAM of station 1.
+fn last_cam_of_1(run: &Lockstep) -> Option<Timestamp> {
+    run.station(1)
+        .ldm()
+        .station(StationId(1))
+        .map(|s| s.heard_at)
+}
+
+fn cams_sent(run: &Lockstep) -> u64 {
+    run.traffic()
+        .get(&MessageKind::Cam)
+        .map_or(0, |c| c.messages)
+}
+
+#[tokio::test]
+async fn choosing_what_to_hear_keeps_the_copies_in_flight_to_what_stays() {
+    // Long links, so that a CAM is still on its way when the receiver chooses again.
+    let netem = Netem {
+        latency: Duration::from_millis(50),
+        ..Netem::default()
+    };
+    let mut run = fleet(2, netem, 3).await;
+    let cams_of_1 = Selection::of(MessageKind::Cam, Scope::Station(StationId(1)));
+    let alerts = Selection::of(MessageKind::Denm, Scope::Site);
+    run.listen_to(1, &[cams_of_1]).expect("subscribes");
+    // Until a CAM of station 1 has left after that (the two stations' first CAMs went as
+    // they were added).
+    let sent = cams_sent(&run);
+    let mut t = 0;
+    while cams_sent(&run) < sent + 2 {
+        t += 1;
+        run.run_until(ms(t));
+    }
+    let before = last_cam_of_1(&run);
+    // Choosing again, the CAMs of station 1 still wanted: the one in flight arrives.
+    run.listen_to(1, &[alerts, cams_of_1, alerts])
+        .expect("subscribes");
+    run.run_until(ms(t + 60));
+    let kept = last_cam_of_1(&run);
+    assert!(
+        kept.is_some() && kept != before,
+        "the CAM in flight at {t} ms was handed: {kept:?}"
+    );
+    // Dropping them: the next CAMs do not arrive (station 1 is not yet forgotten: 3 s).
+    let sent = cams_sent(&run);
+    run.listen_to(1, &[alerts]).expect("subscribes");
+    run.run_until(ms(t + 2500));
+    assert!(cams_sent(&run) >= sent + 2, "station 1 went on sending");
+    assert_eq!(
+        last_cam_of_1(&run),
+        kept,
+        "no CAM heard after it stopped listening"
+    );
 }

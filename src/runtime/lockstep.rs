@@ -29,8 +29,8 @@ struct Member {
     core: Core,
     network: Station,
     inbox: Inbox,
-    /// The subscriptions that fill `inbox`.
-    listener: Listener,
+    /// The subscriptions that fill `inbox`, one per selection.
+    listening: Vec<(Selection, Listener)>,
     events: Vec<(Timestamp, StationEvent)>,
     /// The core's next wake-up, as of its last step (asking every core at every event
     /// weighs on a run of thousands).
@@ -128,12 +128,12 @@ impl Lockstep {
             .await
             .map_err(RuntimeError::Station)?;
         let inbox = Inbox::default();
-        let listener = listen(&network, &inbox, &[Selection::ALL])?;
+        let listening = vec![(Selection::ALL, listen(&network, &inbox, Selection::ALL)?)];
         self.members.push(Member {
             core,
             network,
             inbox,
-            listener,
+            listening,
             wakeup,
             events: Vec::new(),
             publish_failures: 0,
@@ -144,7 +144,8 @@ impl Lockstep {
 
     /// Station `index` hears, from now on, what `selections` cover (in place of what it
     /// heard: at first, the whole site). What it was handed before stays, to be taken in
-    /// at the next step.
+    /// at the next step. A selection it already heard keeps its subscription, so a
+    /// station that moves on pays only for what changed.
     ///
     /// # Errors
     /// [`RuntimeError`] when a selection is empty or the bus refuses the subscription;
@@ -158,7 +159,25 @@ impl Lockstep {
         selections: &[Selection],
     ) -> Result<(), RuntimeError> {
         let member = &mut self.members[index];
-        member.listener = listen(&member.network, &member.inbox, selections)?;
+        let mut wanted: Vec<Selection> = Vec::with_capacity(selections.len());
+        for &selection in selections {
+            if !wanted.contains(&selection) {
+                wanted.push(selection); // named twice: heard once
+            }
+        }
+        // The new subscriptions first: if one fails, nothing has changed.
+        let mut new = Vec::new();
+        for &selection in &wanted {
+            if !member.listening.iter().any(|(s, _)| *s == selection) {
+                new.push((
+                    selection,
+                    listen(&member.network, &member.inbox, selection)?,
+                ));
+            }
+        }
+        // Dropping a listener no longer wanted unsubscribes it.
+        member.listening.retain(|(s, _)| wanted.contains(s));
+        member.listening.append(&mut new);
         Ok(())
     }
 
@@ -252,14 +271,14 @@ impl Lockstep {
     }
 }
 
-/// Subscribes `network` to `selections`, each message handed going to `inbox`.
+/// Subscribes `network` to `selection`, each message handed going to `inbox`.
 fn listen(
     network: &Station,
     inbox: &Inbox,
-    selections: &[Selection],
+    selection: Selection,
 ) -> Result<Listener, RuntimeError> {
     let inbox = Arc::clone(inbox);
-    Ok(network.on_many(selections, move |received| {
+    Ok(network.on_many(&[selection], move |received| {
         lock(&inbox).push_back(received.message);
     })?)
 }
