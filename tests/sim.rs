@@ -268,7 +268,15 @@ async fn on_a_tiled_grid_robots_handle_their_neighbourhood_not_the_fleet() {
         assert_eq!(report.collisions, 0, "{summary}");
         assert_eq!(report.conflict_zone_violations, 0, "{summary}");
         assert_eq!(report.entered_without_grant, 0, "{summary}");
+        assert_eq!(report.deadlocks, 0, "{summary}");
     }
+    // Hearing less costs no work: a robot still hears every answer addressed to it.
+    assert!(
+        near.missions_completed >= 4 && near.missions_completed * 10 >= all.missions_completed * 8,
+        "missions: tiled {} against site-wide {}",
+        near.missions_completed,
+        all.missions_completed
+    );
     // A 60 m square of 7 × 7 intersections: each robot hears some 40 × 40 m of it.
     assert!(
         near.deliveries * 2 < all.deliveries,

@@ -168,7 +168,9 @@ pub enum SimError {
 /// requests growing more urgent every 5 s, no fair wait at a stop line lasts that long
 /// (`longest_stand_s` shows the long waits that did end).
 const STUCK: f64 = 30.0;
-const SUPERVISOR_ID: StationId = StationId(1000);
+/// The first supervisor beacon's id: far above any robot's (robots count from 1), so the
+/// two never share an id however large the fleet.
+const SUPERVISOR_ID: StationId = StationId(1 << 30);
 
 /// Runs `scenario` under `policy`.
 ///
@@ -286,8 +288,7 @@ impl<'a, F: Fleet> Run<'a, F> {
         let mut drivers = Vec::new();
         for (index, spec) in scenario.robots.iter().enumerate() {
             check_robot(map, index, spec)?;
-            let id = StationId(u32::try_from(index + 1).unwrap_or(u32::MAX));
-            let core = Core::new(config.clone(), id, StationType::Iav)?;
+            let core = Core::new(config.clone(), robot_id(index), StationType::Iav)?;
             let station = fleet.add(core, StationType::Iav).await?;
             let mut driver = Driver::new(station, Progress::new(spec.mission.clone()));
             let path = driver.plan(map, Start::At(spec.start, None), &mut report);
@@ -308,7 +309,7 @@ impl<'a, F: Fleet> Run<'a, F> {
                 let station = fleet.add(core, StationType::Beacon).await?;
                 let centre = map.waypoint(intersection.node);
                 if let Some(tiling) = scenario.tiling {
-                    let near = neighbourhood(tiling, centre, &[intersection.id]);
+                    let near = neighbourhood(tiling, centre, &[intersection.id], id);
                     fleet.listen_to(station, &near)?;
                 }
                 let centre = position(centre);
@@ -325,10 +326,19 @@ impl<'a, F: Fleet> Run<'a, F> {
         // every robot's first messages.
         let mut heard_from = vec![None; scenario.robots.len()];
         if let Some(tiling) = scenario.tiling {
-            for ((driver, robot), heard) in drivers.iter().zip(&world.robots).zip(&mut heard_from) {
+            for (index, ((driver, robot), heard)) in drivers
+                .iter()
+                .zip(&world.robots)
+                .zip(&mut heard_from)
+                .enumerate()
+            {
                 let point = robot.path.pose(robot.motion.along).0;
                 let ahead = driver.intersections_ahead(robot);
-                keep_hearing(&mut fleet, tiling, driver.station, heard, point, ahead)?;
+                let hearer = Hearer {
+                    station: driver.station,
+                    id: robot_id(index),
+                };
+                keep_hearing(&mut fleet, tiling, hearer, heard, point, ahead)?;
             }
         }
         let start = fleet.now();
@@ -393,7 +403,11 @@ impl<'a, F: Fleet> Run<'a, F> {
             if let Some(tiling) = self.scenario.tiling {
                 let ahead = driver.intersections_ahead(robot);
                 let heard = &mut self.heard_from[index];
-                keep_hearing(context.fleet, tiling, driver.station, heard, point, ahead)?;
+                let hearer = Hearer {
+                    station: driver.station,
+                    id: robot_id(index),
+                };
+                keep_hearing(context.fleet, tiling, hearer, heard, point, ahead)?;
             }
             context.fleet.input(driver.station, |core, now| {
                 core.handle_pose(now, pose.0, pose.1);
@@ -636,17 +650,31 @@ fn station_config(scenario: &Scenario, policy: SimPolicy) -> StationConfig {
     }
 }
 
+/// The station id of robot `index` of the scenario.
+fn robot_id(index: usize) -> StationId {
+    StationId(u32::try_from(index + 1).unwrap_or(u32::MAX))
+}
+
 fn supervisor_of(intersection: IntersectionId) -> StationId {
     StationId(SUPERVISOR_ID.0 + u32::from(intersection.0))
 }
 
-/// Has robot station `station`, at `point` with the intersections `ahead` to cross, hear
-/// its [`neighbourhood`] on a tiled site: again whenever it has moved a quarter tile from
+/// A station of the fleet that chooses what it hears.
+#[derive(Debug, Clone, Copy)]
+struct Hearer {
+    /// Its index in the fleet.
+    station: usize,
+    /// Its station id.
+    id: StationId,
+}
+
+/// Has robot `hearer`, at `point` with the intersections `ahead` to cross, hear its
+/// [`neighbourhood`] on a tiled site: again whenever it has moved a quarter tile from
 /// where it chose (`heard`) or has other intersections ahead.
 fn keep_hearing(
     fleet: &mut impl Fleet,
     tiling: Tiling,
-    station: usize,
+    hearer: Hearer,
     heard: &mut Option<(Point2<f64>, Vec<IntersectionId>)>,
     point: Point2<f64>,
     ahead: Vec<IntersectionId>,
@@ -656,31 +684,36 @@ fn keep_hearing(
         (point - from).norm() >= quarter || *heard_ahead != ahead
     });
     if stale {
-        fleet.listen_to(station, &neighbourhood(tiling, point, &ahead))?;
+        let near = neighbourhood(tiling, point, &ahead, hearer.id);
+        fleet.listen_to(hearer.station, &near)?;
         *heard = Some((point, ahead));
     }
     Ok(())
 }
 
-/// What a station at `point` of a tiled site hears: CAM and CPM of the tiles within
-/// [`AWARENESS_RADIUS`] of it, the negotiations at the `intersections` it is about to
-/// cross (DESIGN §4: subscribed on the approach, dropped after), and every alert of the
-/// site. A station chooses again once it has moved a quarter tile, so the reach has that
-/// much to spare.
+/// What station `me` at `point` of a tiled site hears: CAM and CPM of the tiles within
+/// [`AWARENESS_RADIUS`] of it, the requests at the `intersections` it is about to cross
+/// (DESIGN §4: subscribed on the approach, dropped after), the answers addressed to it
+/// (those to others it would drop unread), and every alert of the site. A station chooses
+/// again once it has moved a quarter tile, so the reach has that much to spare.
 fn neighbourhood(
     tiling: Tiling,
     point: Point2<f64>,
     intersections: &[IntersectionId],
+    me: StationId,
 ) -> Vec<Selection> {
     let reach = AWARENESS_RADIUS + f64::from(tiling.size()) / 4.0;
     let tiles = tiling.around(&position(point), reach);
     let intersections = intersections
         .iter()
-        .map(|&i| Selection::any(Scope::Intersection(i)));
+        .map(|&i| Selection::of(MessageKind::Mcm, Scope::Intersection(i)));
     tiles
         .map(|tile| Selection::any(Scope::Tile(tile)))
         .chain(intersections)
-        .chain([Selection::of(MessageKind::Denm, Scope::Site)])
+        .chain([
+            Selection::of(MessageKind::AckMcm, Scope::AddressedTo(me)),
+            Selection::of(MessageKind::Denm, Scope::Site),
+        ])
         .collect()
 }
 
@@ -762,4 +795,26 @@ fn touching(world: &World) -> Vec<Point2<f64>> {
         .iter()
         .map(|(a, b)| nalgebra::center(&a.position, &b.position))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn robots_and_supervisors_never_share_an_id() {
+        let supervisors: Vec<StationId> = (0..=u16::MAX)
+            .map(|i| supervisor_of(IntersectionId(i)))
+            .collect();
+        // Up to a fleet far beyond what a run can hold.
+        let last_robot = robot_id(10_000_000);
+        assert!(
+            supervisors.iter().all(|&s| s > last_robot),
+            "{last_robot:?}"
+        );
+        assert!(
+            supervisors.windows(2).all(|w| w[0] < w[1]),
+            "one id per intersection"
+        );
+    }
 }
