@@ -28,6 +28,9 @@ use coop::transport::QosClass;
 use coop::transport::zenoh::{ZenohTransport, priority};
 use coop::units::{Acceleration, Eta, GenerationTime, Heading, Speed, YawRate};
 use coop::{AckMcm, Cam, Mcm, Message};
+
+#[path = "support/machine.rs"]
+mod machine;
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
@@ -373,15 +376,9 @@ fn median(mut values: Vec<f64>) -> f64 {
 }
 
 fn machine_line() -> String {
-    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let model = cpuinfo
-        .lines()
-        .find_map(|line| line.strip_prefix("model name"))
-        .map(|rest| rest.trim_start_matches([' ', '\t', ':']).to_owned())
-        .unwrap_or_else(|| "unknown CPU".to_owned());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!(
-        "{model}, {cores} cores; zenoh 1.10.2, coop {}",
+        "{}; zenoh 1.10.2, coop {}",
+        machine::machine(),
         env!("CARGO_PKG_VERSION")
     )
 }

@@ -12,6 +12,11 @@ use std::time::{Duration, Instant};
 
 use coop::sim::{RunReport, SimOptions, SimPolicy, run_watched, scenario};
 
+#[path = "support/machine.rs"]
+mod machine;
+
+use machine::machine;
+
 /// Simulated seconds per fleet size: enough for the steady state, and for the largest
 /// fleet a run that ends in minutes.
 fn duration_for(robots: usize) -> u64 {
@@ -49,18 +54,6 @@ fn measure(robots: usize, seconds: u64, tiled: bool) -> (RunReport, Duration, Du
     let wall = started.elapsed();
     let steady = after_first.map_or(wall, |at| at.elapsed());
     (report, wall, steady)
-}
-
-fn machine() -> String {
-    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let model = cpuinfo
-        .lines()
-        .find_map(|line| line.strip_prefix("model name"))
-        .and_then(|rest| rest.split(':').nth(1))
-        .map_or("unknown CPU", str::trim)
-        .to_owned();
-    let cores = std::thread::available_parallelism().map_or(0, usize::from);
-    format!("{model}, {cores} cores")
 }
 
 fn main() {

@@ -5,34 +5,13 @@ use std::hint::black_box;
 
 #[path = "../tests/reference/rasn_cam.rs"]
 mod rasn_cam;
+#[path = "support/typical.rs"]
+mod typical;
 
 use coop_codecs::{Bincode, Codec, Json, Uper};
 use coop_core::message::Message;
 use criterion::{Criterion, criterion_group, criterion_main};
-
-const VECTORS: [(&str, &str); 5] = [
-    ("cam", include_str!("../tests/vectors/cam.json")),
-    ("denm", include_str!("../tests/vectors/denm.json")),
-    ("cpm", include_str!("../tests/vectors/cpm.json")),
-    ("mcm", include_str!("../tests/vectors/mcm.json")),
-    ("ack_mcm", include_str!("../tests/vectors/ack_mcm.json")),
-];
-
-/// The first vector whose name starts with "typical" in each file.
-fn typical_messages() -> Vec<(&'static str, Message)> {
-    VECTORS
-        .iter()
-        .map(|(kind, text)| {
-            let vectors: Vec<serde_json::Value> = serde_json::from_str(text).expect("vector file");
-            let vector = vectors
-                .iter()
-                .find(|v| v["name"].as_str().is_some_and(|n| n.starts_with("typical")))
-                .expect("a typical vector");
-            let json = serde_json::to_vec(&vector["message"]).expect("JSON");
-            (*kind, Json.decode(&json).expect("a valid vector"))
-        })
-        .collect()
-}
+use typical::typical_messages;
 
 fn codecs(c: &mut Criterion) {
     let codecs: [&dyn Codec; 3] = [&Uper, &Bincode, &Json];
