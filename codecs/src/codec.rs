@@ -146,6 +146,21 @@ impl CodecId {
             .find(|id| id.content_type() == content_type)
     }
 
+    /// The codec's number where a byte names it (a signed envelope's header): 1 UPER,
+    /// 2 bincode, 3 JSON.
+    pub const fn code(self) -> u8 {
+        match self {
+            Self::Uper => 1,
+            Self::Bincode => 2,
+            Self::Json => 3,
+        }
+    }
+
+    /// The codec numbered `code` (see [`CodecId::code`]).
+    pub fn from_code(code: u8) -> Option<Self> {
+        Self::ALL.into_iter().find(|id| id.code() == code)
+    }
+
     /// The codec itself, when this build includes it.
     pub fn codec(self) -> Option<&'static dyn Codec> {
         match self {
@@ -192,9 +207,11 @@ mod tests {
         for id in CodecId::ALL {
             assert_eq!(id.name().parse::<CodecId>(), Ok(id));
             assert_eq!(CodecId::from_content_type(id.content_type()), Some(id));
+            assert_eq!(CodecId::from_code(id.code()), Some(id));
             assert_eq!(id.codec().map(Codec::id), Some(id));
         }
         assert!("per".parse::<CodecId>().is_err());
         assert_eq!(CodecId::from_content_type("application/json"), None);
+        assert_eq!(CodecId::from_code(0), None);
     }
 }

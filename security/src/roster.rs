@@ -1,0 +1,177 @@
+//! The stations of a site and their public keys, and the files that hold them.
+//!
+//! A roster is JSON:
+//!
+//! ```json
+//! { "site": "bahnes",
+//!   "stations": [ { "id": 7, "type": "iav", "public_key": "<64 hex digits>" } ] }
+//! ```
+//!
+//! A station's signing key is a PKCS#8 PEM file (`-----BEGIN PRIVATE KEY-----`), as
+//! `openssl genpkey -algorithm ed25519` writes it.
+
+use std::collections::BTreeMap;
+
+use coop_core::codes::StationType;
+use coop_core::ids::StationId;
+use ed25519_dalek::pkcs8::DecodePrivateKey;
+use ed25519_dalek::{PUBLIC_KEY_LENGTH, SigningKey, VerifyingKey};
+use serde::Deserialize;
+
+/// One station of the roster.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Member {
+    /// What kind of station.
+    pub station_type: StationType,
+    /// The key its messages are signed with.
+    pub key: VerifyingKey,
+}
+
+/// The stations allowed on a site.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Roster {
+    site: String,
+    members: BTreeMap<StationId, Member>,
+}
+
+/// Why a roster or a key is refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RosterError {
+    /// Not JSON of the roster's shape.
+    #[error("roster: {0}")]
+    Format(String),
+    /// A station type the roster names that coop does not know.
+    #[error("roster: station {station}: unknown type {name:?}")]
+    StationType {
+        /// The station.
+        station: u32,
+        /// The type as written.
+        name: String,
+    },
+    /// A public key that is not 32 bytes in hex, or not a point of the curve.
+    #[error("roster: station {0}: the public key is not an Ed25519 key in 64 hex digits")]
+    PublicKey(u32),
+    /// A station listed twice.
+    #[error("roster: station {0} is listed twice")]
+    Twice(u32),
+    /// Two stations with one key: one could speak for the other.
+    #[error("roster: stations {0} and {1} have the same key")]
+    SharedKey(u32, u32),
+    /// No station at all.
+    #[error("roster: no stations")]
+    Empty,
+    /// A signing key file that is not a PKCS#8 Ed25519 key.
+    #[error("signing key: {0}")]
+    SigningKey(String),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RosterFile {
+    site: String,
+    stations: Vec<StationEntry>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StationEntry {
+    id: u32,
+    #[serde(rename = "type")]
+    station_type: String,
+    public_key: String,
+}
+
+impl Roster {
+    /// A roster of `site` from its members.
+    pub fn new(site: &str, members: BTreeMap<StationId, Member>) -> Self {
+        Self {
+            site: site.to_owned(),
+            members,
+        }
+    }
+
+    /// Reads a roster file's text.
+    pub fn from_json(text: &str) -> Result<Self, RosterError> {
+        let file: RosterFile =
+            serde_json::from_str(text).map_err(|e| RosterError::Format(e.to_string()))?;
+        if file.stations.is_empty() {
+            return Err(RosterError::Empty);
+        }
+        let mut members = BTreeMap::new();
+        let mut owner_of_key = BTreeMap::new();
+        for entry in file.stations {
+            let named = &entry.station_type;
+            let by_code = || named.parse().ok().map(StationType::from_code);
+            let station_type = StationType::from_name(named)
+                .or_else(by_code)
+                .ok_or_else(|| RosterError::StationType {
+                    station: entry.id,
+                    name: entry.station_type.clone(),
+                })?;
+            let key = public_key(&entry.public_key).ok_or(RosterError::PublicKey(entry.id))?;
+            if let Some(other) = owner_of_key.insert(key.to_bytes(), entry.id) {
+                return Err(RosterError::SharedKey(other, entry.id));
+            }
+            let member = Member { station_type, key };
+            if members.insert(StationId(entry.id), member).is_some() {
+                return Err(RosterError::Twice(entry.id));
+            }
+        }
+        Ok(Self::new(&file.site, members))
+    }
+
+    /// The roster as a file's text (public keys in hex).
+    pub fn to_json(&self) -> String {
+        let stations: Vec<serde_json::Value> = self
+            .members
+            .iter()
+            .map(|(id, member)| {
+                serde_json::json!({
+                    "id": id.0,
+                    "type": member.station_type.name().map_or_else(|| member.station_type.to_string(), str::to_owned),
+                    "public_key": hex(&member.key.to_bytes()),
+                })
+            })
+            .collect();
+        let file = serde_json::json!({ "site": self.site, "stations": stations });
+        serde_json::to_string_pretty(&file).unwrap_or_default()
+    }
+
+    /// The site.
+    pub fn site(&self) -> &str {
+        &self.site
+    }
+
+    /// The stations, by id.
+    pub fn members(&self) -> &BTreeMap<StationId, Member> {
+        &self.members
+    }
+
+    /// The key of `station`, if it is on the roster.
+    pub fn key_of(&self, station: StationId) -> Option<&VerifyingKey> {
+        self.members.get(&station).map(|member| &member.key)
+    }
+}
+
+/// A signing key from the text of a PKCS#8 PEM file.
+pub fn signing_key_from_pem(pem: &str) -> Result<SigningKey, RosterError> {
+    SigningKey::from_pkcs8_pem(pem).map_err(|e| RosterError::SigningKey(e.to_string()))
+}
+
+fn public_key(text: &str) -> Option<VerifyingKey> {
+    let text = text.trim();
+    if text.len() != 2 * PUBLIC_KEY_LENGTH {
+        return None;
+    }
+    let mut bytes = [0u8; PUBLIC_KEY_LENGTH];
+    for (byte, pair) in bytes.iter_mut().zip(text.as_bytes().chunks(2)) {
+        let pair = std::str::from_utf8(pair).ok()?;
+        *byte = u8::from_str_radix(pair, 16).ok()?;
+    }
+    VerifyingKey::from_bytes(&bytes).ok()
+}
+
+/// Bytes as lowercase hex.
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
