@@ -46,6 +46,11 @@ pub use coop_core::{Bounded, RangeError, codes, ids, keys, nalgebra, position, u
 
 pub mod receive;
 pub mod runtime;
+
+/// End-to-end security: signed envelopes, the verifier, the roster (docs/security.md).
+pub mod security {
+    pub use coop_security::*;
+}
 pub mod sim;
 pub mod station;
 

@@ -6,6 +6,7 @@ use coop_codecs::{CodecId, DecodeError};
 use coop_core::ids::StationId;
 use coop_core::keys::{KeyError, Topic};
 use coop_core::message::Message;
+use coop_security::VerifyError;
 
 /// Why a received sample is not passed on.
 #[derive(Debug, thiserror::Error)]
@@ -25,6 +26,12 @@ pub enum ReceiveError {
     /// The bytes are not one valid message of the key's kind.
     #[error("{0}")]
     Decode(#[from] DecodeError),
+    /// A receiver that verifies signatures was handed an unsigned sample.
+    #[error("unsigned ({0}): this station accepts only signed messages")]
+    Unsigned(String),
+    /// A signed sample failed verification (docs/security.md).
+    #[error("verification: {0}")]
+    Verify(#[from] VerifyError),
     /// The message says another station sent it than the key does.
     #[error("message from station {in_message} on a key of station {in_key}")]
     WrongSender {
@@ -71,11 +78,21 @@ pub fn parse_key(key: &str) -> Result<Topic, ReceiveError> {
 
 /// Checks and decodes a sample whose key gave `topic` (see [`parse_key`]).
 pub fn decode_for(topic: Topic, encoding: &str, payload: &[u8]) -> Result<Decoded, ReceiveError> {
+    let codec_id = CodecId::from_content_type(encoding)
+        .ok_or_else(|| ReceiveError::UnknownEncoding(encoding.to_owned()))?;
+    decode_with(topic, codec_id, payload)
+}
+
+/// Checks and decodes the bytes of a sample whose key gave `topic`, written by `codec_id`
+/// (named by the sample's encoding, or by a verified envelope).
+pub fn decode_with(
+    topic: Topic,
+    codec_id: CodecId,
+    payload: &[u8],
+) -> Result<Decoded, ReceiveError> {
     let kind = topic
         .kind()
         .ok_or_else(|| ReceiveError::PresenceKey(format!("{topic:?}")))?;
-    let codec_id = CodecId::from_content_type(encoding)
-        .ok_or_else(|| ReceiveError::UnknownEncoding(encoding.to_owned()))?;
     let codec = codec_id
         .codec()
         .ok_or(ReceiveError::CodecNotBuilt(codec_id))?;

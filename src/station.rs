@@ -37,12 +37,14 @@ use coop_core::codes::StationType;
 use coop_core::ids::StationId;
 use coop_core::keys::{KeyError, Scope, Selection, Site, Tiling, Topic};
 use coop_core::message::{Message, MessageType};
+use coop_core::units::Timestamp;
+use coop_security::{Freshness, MessageSigner, Roster, SIGNED_CONTENT_TYPE, SigningKey, Verifier};
 use coop_transport::{
     Declaration, Delivery, Handler, PresenceEvent, Publisher, QosClass, Transport, TransportError,
 };
 use tokio::sync::mpsc;
 
-use crate::receive::{ReceiveError, decode_for, parse_key};
+use crate::receive::{ReceiveError, decode_for, decode_with, parse_key};
 
 /// How many received messages a subscription holds for a reader that is behind; more are
 /// dropped and counted ([`StationStats::overflowed`]).
@@ -66,6 +68,32 @@ pub enum StationError {
     /// The transport failed.
     #[error("transport: {0}")]
     Transport(#[from] TransportError),
+    /// The roster is of another site than the station.
+    #[error("the roster is of site {roster:?}, the station of site {station:?}")]
+    RosterSite {
+        /// The roster's site.
+        roster: String,
+        /// The station's site.
+        station: String,
+    },
+    /// The station is not on the roster: every other station would refuse it.
+    #[error("station {0} is not on the roster")]
+    NotOnRoster(StationId),
+    /// The roster holds another key for the station than the one it signs with.
+    #[error("the roster's key of station {0} is not the public key of its signing key")]
+    KeyMismatch(StationId),
+}
+
+/// End-to-end security of a station (docs/security.md): it signs everything it publishes
+/// with its key, and hears only messages signed by stations of the roster.
+#[derive(Debug, Clone)]
+pub struct Security {
+    /// The station's Ed25519 key.
+    pub signing_key: SigningKey,
+    /// The site's stations and their keys.
+    pub roster: Roster,
+    /// How fresh each kind of message must be.
+    pub freshness: Freshness,
 }
 
 /// Why a message was not published.
@@ -129,12 +157,21 @@ pub struct StationStats {
     pub wrong_topic: u64,
     /// Messages dropped because a subscription's reader was too far behind.
     pub overflowed: u64,
+    /// Unsigned samples, refused by a station that verifies signatures.
+    pub unsigned: u64,
+    /// Signed samples that failed verification (the log says why).
+    pub unverified: u64,
 }
 
 impl StationStats {
     /// Every sample refused as bad input.
     pub fn rejected(&self) -> u64 {
-        self.bad_key + self.unknown_encoding + self.undecodable + self.wrong_topic
+        self.bad_key
+            + self.unknown_encoding
+            + self.undecodable
+            + self.wrong_topic
+            + self.unsigned
+            + self.unverified
     }
 }
 
@@ -148,6 +185,8 @@ struct Counters {
     undecodable: AtomicU64,
     wrong_topic: AtomicU64,
     overflowed: AtomicU64,
+    unsigned: AtomicU64,
+    unverified: AtomicU64,
 }
 
 /// Adds one; returns whether this count deserves a log line (1, 2, 4, 8, ...).
@@ -167,6 +206,8 @@ impl Counters {
             undecodable: get(&self.undecodable),
             wrong_topic: get(&self.wrong_topic),
             overflowed: get(&self.overflowed),
+            unsigned: get(&self.unsigned),
+            unverified: get(&self.unverified),
         }
     }
 
@@ -181,6 +222,8 @@ impl Counters {
             ReceiveError::WrongSender { .. } | ReceiveError::TopicMismatch { .. } => {
                 &self.wrong_topic
             }
+            ReceiveError::Unsigned(_) => &self.unsigned,
+            ReceiveError::Verify(_) => &self.unverified,
         };
         if bump(counter) {
             let total = counter.load(Ordering::Relaxed);
@@ -202,6 +245,7 @@ pub struct StationBuilder {
     hear_own: bool,
     announce: bool,
     tiling: Option<Tiling>,
+    security: Option<Security>,
 }
 
 impl StationBuilder {
@@ -255,6 +299,15 @@ impl StationBuilder {
         self
     }
 
+    /// Signs what the station publishes and refuses what is not signed by a station of
+    /// the roster (default: `None`, neither). Building fails if the roster is of another
+    /// site or does not hold this station with its key: a station set up to be secure
+    /// never runs otherwise.
+    pub fn security(mut self, security: Option<Security>) -> Self {
+        self.security = security;
+        self
+    }
+
     /// Whether the station announces itself with a presence token (default: yes). A
     /// monitor that only listens may stay unseen.
     pub fn announce(mut self, announce: bool) -> Self {
@@ -283,6 +336,16 @@ impl StationBuilder {
             #[cfg(not(feature = "zenoh"))]
             None => return Err(StationError::NoTransport),
         };
+        let (signer, verifier) = match self.security {
+            Some(security) => {
+                let now = Timestamp::from_duration(transport.now());
+                check_roster(&security, site.as_str(), self.station_id)?;
+                let signer = MessageSigner::new(self.station_id, security.signing_key, now);
+                let verifier = Verifier::new(security.roster, security.freshness, now);
+                (Some(Mutex::new(signer)), Some(verifier))
+            }
+            None => (None, None),
+        };
         let presence = if self.announce {
             let key = Topic::alive(self.station_type, self.station_id).key(&site);
             Some(transport.declare_presence(&key)?)
@@ -304,9 +367,53 @@ impl StationBuilder {
                 queue_capacity: self.queue_capacity,
                 hear_own: self.hear_own,
                 tiling: self.tiling,
+                signer,
+                verifier,
             }),
         })
     }
+}
+
+/// The message of a sample whose key gave `topic`: with a `verifier`, only from a signed
+/// envelope that passes it, checked before anything is decoded.
+fn open_sample(
+    topic: Topic,
+    delivery: &Delivery<'_>,
+    verifier: Option<&Mutex<Verifier>>,
+) -> Result<crate::receive::Decoded, ReceiveError> {
+    let Some(verifier) = verifier else {
+        return decode_for(topic, delivery.encoding, delivery.payload);
+    };
+    if delivery.encoding != SIGNED_CONTENT_TYPE {
+        return Err(ReceiveError::Unsigned(delivery.encoding.to_owned()));
+    }
+    let kind = topic
+        .kind()
+        .ok_or_else(|| ReceiveError::PresenceKey(delivery.key.to_owned()))?;
+    let now = Timestamp::from_duration(delivery.received_at);
+    let verified = verifier
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+        .verify(now, kind, topic.publisher(), delivery.payload)?;
+    decode_with(topic, verified.codec, verified.payload)
+}
+
+/// Refuses a security set-up under which every other station would refuse this one.
+fn check_roster(security: &Security, site: &str, station: StationId) -> Result<(), StationError> {
+    let roster = &security.roster;
+    if roster.site() != site {
+        return Err(StationError::RosterSite {
+            roster: roster.site().to_owned(),
+            station: site.to_owned(),
+        });
+    }
+    let listed = roster
+        .key_of(station)
+        .ok_or(StationError::NotOnRoster(station))?;
+    if *listed != security.signing_key.verifying_key() {
+        return Err(StationError::KeyMismatch(station));
+    }
+    Ok(())
 }
 
 /// One station on a transport. Cheap to clone; the clones are the same station.
@@ -329,6 +436,11 @@ struct Inner {
     queue_capacity: usize,
     hear_own: bool,
     tiling: Option<Tiling>,
+    /// With security: signs what it publishes.
+    signer: Option<Mutex<MessageSigner>>,
+    /// With security: the verifier each subscription starts from (each checks replays of
+    /// the copies it is handed on its own).
+    verifier: Option<Verifier>,
 }
 
 /// Publishers a station keeps declared: its CAM, CPM, MCM and ACK keys, and recent DENMs.
@@ -363,6 +475,7 @@ impl Station {
             hear_own: false,
             announce: true,
             tiling: None,
+            security: None,
         }
     }
 
@@ -410,6 +523,13 @@ impl Station {
         let publisher = self.publisher(topic, QosClass::of(message.kind()))?;
         let mut payload = Vec::with_capacity(64);
         inner.codec.encode_into(message, &mut payload);
+        if let Some(signer) = &inner.signer {
+            let now = Timestamp::from_duration(inner.transport.now());
+            let mut signer = signer
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            payload = signer.sign(now, inner.codec.id(), &payload);
+        }
         let size = payload.len();
         publisher.put(payload)?;
         inner.counters.published.fetch_add(1, Ordering::Relaxed);
@@ -430,9 +550,13 @@ impl Station {
         if publishers.len() >= MAX_PUBLISHERS {
             publishers.clear(); // DENM adds a topic per event: start over rather than grow
         }
+        let encoding = match inner.signer {
+            Some(_) => SIGNED_CONTENT_TYPE,
+            None => inner.codec.id().content_type(),
+        };
         let publisher: Arc<dyn Publisher> = Arc::from(inner.transport.declare_publisher(
             &topic.key(&inner.site),
-            inner.codec.id().content_type(),
+            encoding,
             qos,
         )?);
         publishers.insert(topic, Arc::clone(&publisher));
@@ -553,48 +677,58 @@ impl Station {
         let counters = Arc::clone(&self.inner.counters);
         let station = self.inner.station_id;
         let hear_own = self.inner.hear_own;
-        let handler: Handler = Arc::new(move |delivery: Delivery<'_>| {
-            let topic = match parse_key(delivery.key) {
-                Ok(topic) => topic,
-                Err(error) => return counters.refuse(station, delivery.key, &error),
-            };
-            let sender = topic.publisher();
-            if sender == station && !hear_own {
-                // Zenoh hands a session its own messages; they need no decoding.
-                counters.own.fetch_add(1, Ordering::Relaxed);
-                return;
-            }
-            let decoded = match decode_for(topic, delivery.encoding, delivery.payload) {
-                Ok(decoded) => decoded,
-                Err(error) => return counters.refuse(station, delivery.key, &error),
-            };
-            // The key expression already chose the kind; the conversion cannot fail.
-            let Some(message) = convert(decoded.message) else {
-                return;
-            };
-            let received = Received {
-                message,
-                sender,
-                topic: decoded.topic,
-                codec: decoded.codec,
-                received_at: delivery.received_at,
-            };
-            match sink(received) {
-                Handed::Taken => {
-                    counters.received.fetch_add(1, Ordering::Relaxed);
+        let process = Arc::new(
+            move |delivery: Delivery<'_>, verifier: Option<&Mutex<Verifier>>| {
+                let topic = match parse_key(delivery.key) {
+                    Ok(topic) => topic,
+                    Err(error) => return counters.refuse(station, delivery.key, &error),
+                };
+                let sender = topic.publisher();
+                if sender == station && !hear_own {
+                    // Zenoh hands a session its own messages; they need no decoding.
+                    counters.own.fetch_add(1, Ordering::Relaxed);
+                    return;
                 }
-                Handed::Full => {
-                    if bump(&counters.overflowed) {
-                        tracing::warn!(%station, key = delivery.key, "a subscription's reader is behind: dropped");
+                let decoded = match open_sample(topic, &delivery, verifier) {
+                    Ok(decoded) => decoded,
+                    Err(error) => return counters.refuse(station, delivery.key, &error),
+                };
+                // The key expression already chose the kind; the conversion cannot fail.
+                let Some(message) = convert(decoded.message) else {
+                    return;
+                };
+                let received = Received {
+                    message,
+                    sender,
+                    topic: decoded.topic,
+                    codec: decoded.codec,
+                    received_at: delivery.received_at,
+                };
+                match sink(received) {
+                    Handed::Taken => {
+                        counters.received.fetch_add(1, Ordering::Relaxed);
                     }
+                    Handed::Full => {
+                        if bump(&counters.overflowed) {
+                            tracing::warn!(%station, key = delivery.key, "a subscription's reader is behind: dropped");
+                        }
+                    }
+                    // Nothing to do until the subscription's declarations are dropped.
+                    Handed::ReaderGone => {}
                 }
-                // Nothing to do until the subscription's declarations are dropped.
-                Handed::ReaderGone => {}
-            }
-        });
+            },
+        );
         exprs
             .iter()
-            .map(|expr| Ok(self.inner.transport.subscribe(expr, Arc::clone(&handler))?))
+            .map(|expr| {
+                // Each subscription is handed its own copy of a sample, so each checks
+                // replays on its own: a copy for another is no replay.
+                let verifier = self.inner.verifier.clone().map(Mutex::new);
+                let process = Arc::clone(&process);
+                let handler: Handler =
+                    Arc::new(move |delivery: Delivery<'_>| process(delivery, verifier.as_ref()));
+                Ok(self.inner.transport.subscribe(expr, handler)?)
+            })
             .collect()
     }
 

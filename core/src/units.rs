@@ -163,6 +163,11 @@ impl Timestamp {
         Self(millis)
     }
 
+    /// The timestamp `since_epoch` after the epoch, to the millisecond below (saturating).
+    pub fn from_duration(since_epoch: core::time::Duration) -> Self {
+        Self(u64::try_from(since_epoch.as_millis()).unwrap_or(u64::MAX))
+    }
+
     /// Milliseconds since the epoch.
     pub const fn millis(self) -> u64 {
         self.0

@@ -183,7 +183,7 @@ impl Lockstep {
 
     /// The virtual time now.
     pub fn now(&self) -> Timestamp {
-        to_timestamp(self.bus.now())
+        Timestamp::from_duration(self.bus.now())
     }
 
     /// The bus, to change links or partition it.
@@ -239,7 +239,7 @@ impl Lockstep {
             let arrival = self
                 .bus
                 .next_arrival()
-                .map(|at| to_timestamp(at + Duration::from_nanos(999_999)));
+                .map(|at| Timestamp::from_duration(at + Duration::from_nanos(999_999)));
             let Some(mut next) = wakeups.chain(arrival).min() else {
                 break;
             };
@@ -288,8 +288,4 @@ fn lock(inbox: &Inbox) -> std::sync::MutexGuard<'_, VecDeque<Message>> {
     inbox
         .lock()
         .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-fn to_timestamp(time: Duration) -> Timestamp {
-    Timestamp(u64::try_from(time.as_millis()).unwrap_or(u64::MAX))
 }

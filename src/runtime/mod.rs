@@ -353,8 +353,7 @@ impl Shared {
     }
 
     fn now(&self) -> Timestamp {
-        let since_epoch = self.network.transport().now();
-        Timestamp(u64::try_from(since_epoch.as_millis()).unwrap_or(u64::MAX))
+        Timestamp::from_duration(self.network.transport().now())
     }
 
     /// An input from the application: a step, then the driver reconsiders its timer.

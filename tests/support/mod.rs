@@ -15,7 +15,7 @@ use coop::ids::{EntryArm, IntersectionId, RequestId, StationId, TaskPriority, Ur
 use coop::message::{Destinater, ManeuverContainer, Motion};
 use coop::nalgebra::Point2;
 use coop::position::Position;
-use coop::station::{Station, Subscription};
+use coop::station::{Station, StationBuilder, Subscription};
 use coop::transport::zenoh::ZenohConfig;
 use coop::transport::{Declaration, PresenceEvent};
 use coop::units::{Acceleration, Eta, GenerationTime, Heading, Speed, YawRate};
@@ -50,6 +50,14 @@ pub(crate) async fn within<T>(what: &str, future: impl Future<Output = T>) -> T 
 /// connected to every one before it; every class blocks rather than drop, so that counts
 /// are exact.
 pub(crate) async fn mesh(ids: &[u32], codec: CodecId) -> Vec<Station> {
+    mesh_with(ids, |builder, _| builder.codec(codec)).await
+}
+
+/// [`mesh`], each station's builder finished by `finish` (given the station's id).
+pub(crate) async fn mesh_with(
+    ids: &[u32],
+    finish: impl Fn(StationBuilder, u32) -> StationBuilder,
+) -> Vec<Station> {
     let ports: Vec<u16> = ids.iter().map(|_| free_port()).collect();
     let mut stations = Vec::new();
     for (i, &id) in ids.iter().enumerate() {
@@ -58,12 +66,8 @@ pub(crate) async fn mesh(ids: &[u32], codec: CodecId) -> Vec<Station> {
             block_when_congested: true,
             ..ZenohConfig::local_peer(&[endpoint(ports[i])], &connect)
         };
-        let station = Station::builder(SITE, StationId(id))
-            .codec(codec)
-            .zenoh(config)
-            .build()
-            .await
-            .expect("a peer opens");
+        let builder = Station::builder(SITE, StationId(id)).zenoh(config);
+        let station = finish(builder, id).build().await.expect("a peer opens");
         stations.push(station);
     }
     stations
