@@ -6,7 +6,8 @@ use coop_codecs::{CodecId, DecodeError};
 use coop_core::ids::StationId;
 use coop_core::keys::{KeyError, Topic};
 use coop_core::message::Message;
-use coop_security::VerifyError;
+use coop_core::units::Timestamp;
+use coop_security::{SIGNED_CONTENT_TYPE, Verifier, VerifyError};
 
 /// Why a received sample is not passed on.
 #[derive(Debug, thiserror::Error)]
@@ -118,4 +119,23 @@ pub fn decode_with(
         codec: codec_id,
         message,
     })
+}
+
+/// Verifies, then decodes, a sample whose key gave `topic`, at `now`: only a signed
+/// envelope that `verifier` passes is decoded (docs/security.md).
+pub fn decode_signed(
+    verifier: &mut Verifier,
+    now: Timestamp,
+    topic: Topic,
+    encoding: &str,
+    payload: &[u8],
+) -> Result<Decoded, ReceiveError> {
+    if encoding != SIGNED_CONTENT_TYPE {
+        return Err(ReceiveError::Unsigned(encoding.to_owned()));
+    }
+    let kind = topic
+        .kind()
+        .ok_or_else(|| ReceiveError::PresenceKey(format!("{topic:?}")))?;
+    let verified = verifier.verify(now, kind, topic.publisher(), payload)?;
+    decode_with(topic, verified.codec, verified.payload)
 }

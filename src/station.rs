@@ -44,7 +44,7 @@ use coop_transport::{
 };
 use tokio::sync::mpsc;
 
-use crate::receive::{ReceiveError, decode_for, decode_with, parse_key};
+use crate::receive::{ReceiveError, decode_for, decode_signed, parse_key};
 
 /// How many received messages a subscription holds for a reader that is behind; more are
 /// dropped and counted ([`StationStats::overflowed`]).
@@ -88,8 +88,9 @@ pub enum StationError {
 /// with its key, and hears only messages signed by stations of the roster.
 #[derive(Debug, Clone)]
 pub struct Security {
-    /// The station's Ed25519 key.
-    pub signing_key: SigningKey,
+    /// The station's Ed25519 key; `None` for a station that only listens (a monitor),
+    /// which then cannot publish.
+    pub signing_key: Option<SigningKey>,
     /// The site's stations and their keys.
     pub roster: Roster,
     /// How fresh each kind of message must be.
@@ -110,6 +111,10 @@ pub enum PublishError {
     /// The transport failed.
     #[error("transport: {0}")]
     Transport(#[from] TransportError),
+    /// The station verifies signatures but has no key to sign with: what it sent would
+    /// be refused by every secure station.
+    #[error("this station has no signing key: it only listens")]
+    NoSigningKey,
 }
 
 /// A message as a subscription yields it.
@@ -340,9 +345,11 @@ impl StationBuilder {
             Some(security) => {
                 let now = Timestamp::from_duration(transport.now());
                 check_roster(&security, site.as_str(), self.station_id)?;
-                let signer = MessageSigner::new(self.station_id, security.signing_key, now);
+                let signer = security
+                    .signing_key
+                    .map(|key| Mutex::new(MessageSigner::new(self.station_id, key, now)));
                 let verifier = Verifier::new(security.roster, security.freshness, now);
-                (Some(Mutex::new(signer)), Some(verifier))
+                (signer, Some(verifier))
             }
             None => (None, None),
         };
@@ -384,18 +391,17 @@ fn open_sample(
     let Some(verifier) = verifier else {
         return decode_for(topic, delivery.encoding, delivery.payload);
     };
-    if delivery.encoding != SIGNED_CONTENT_TYPE {
-        return Err(ReceiveError::Unsigned(delivery.encoding.to_owned()));
-    }
-    let kind = topic
-        .kind()
-        .ok_or_else(|| ReceiveError::PresenceKey(delivery.key.to_owned()))?;
-    let now = Timestamp::from_duration(delivery.received_at);
-    let verified = verifier
+    let mut verifier = verifier
         .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-        .verify(now, kind, topic.publisher(), delivery.payload)?;
-    decode_with(topic, verified.codec, verified.payload)
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    let now = Timestamp::from_duration(delivery.received_at);
+    decode_signed(
+        &mut verifier,
+        now,
+        topic,
+        delivery.encoding,
+        delivery.payload,
+    )
 }
 
 /// Refuses a security set-up under which every other station would refuse this one.
@@ -407,10 +413,13 @@ fn check_roster(security: &Security, site: &str, station: StationId) -> Result<(
             station: site.to_owned(),
         });
     }
+    let Some(key) = &security.signing_key else {
+        return Ok(()); // a listener signs nothing: it need not be on the roster
+    };
     let listed = roster
         .key_of(station)
         .ok_or(StationError::NotOnRoster(station))?;
-    if *listed != security.signing_key.verifying_key() {
+    if *listed != key.verifying_key() {
         return Err(StationError::KeyMismatch(station));
     }
     Ok(())
@@ -518,6 +527,9 @@ impl Station {
                 station: inner.station_id,
                 message: message.station_id(),
             });
+        }
+        if inner.verifier.is_some() && inner.signer.is_none() {
+            return Err(PublishError::NoSigningKey);
         }
         let topic = Topic::of_tiled(message, inner.tiling);
         let publisher = self.publisher(topic, QosClass::of(message.kind()))?;

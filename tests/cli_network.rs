@@ -1,9 +1,16 @@
-//! `coop pub` and `coop spy` as processes, peers on loopback with multicast off.
+//! `coop pub` and `coop spy` as processes, peers on loopback with multicast off; with
+//! `--secure`, signed messages pass, unsigned ones are refused with the reason, and a
+//! command missing a security file does not start.
 
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const MCM: &str = r#"{"station_id":2,"generation_time":45691,"station_type":"iav","current_position":{"x":4.2,"y":-1.35},"maneuver":{"id_intersection":1,"direction":"straight","entry_arm":2},"request_id":1,"phase":"request","eta":4.5,"task_priority":3,"urgency":0}"#;
+
+/// An Ed25519 key written by OpenSSL, and its public key (security/tests/keys).
+const KEY: &str = include_str!("../security/tests/keys/station-7.pem");
+const PUBLIC_HEX: &str = include_str!("../security/tests/keys/station-7.pub.hex");
 
 fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
@@ -255,4 +262,142 @@ fn a_missing_or_broken_zenoh_config_file_is_a_clear_error() {
         );
     }
     std::fs::remove_dir_all(&dir).expect("clean up");
+}
+
+/// A fresh directory with station 2's key, a roster of site "plant" holding it, and a
+/// roster where another station holds it.
+fn files(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("coop-secure-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a temp dir");
+    std::fs::write(dir.join("key.pem"), KEY).expect("key");
+    let roster = |id: u32| {
+        format!(
+            r#"{{"site": "plant", "stations": [{{"id": {id}, "type": "iav", "public_key": "{}"}}]}}"#,
+            PUBLIC_HEX.trim()
+        )
+    };
+    std::fs::write(dir.join("roster.json"), roster(2)).expect("roster");
+    std::fs::write(dir.join("roster-of-3.json"), roster(3)).expect("roster");
+    std::fs::write(dir.join("broken.json"), "{ \"site\": ").expect("file");
+    dir
+}
+
+fn arg(dir: &Path, file: &str) -> String {
+    dir.join(file).display().to_string()
+}
+
+/// `coop spy` on site "plant".
+fn spy(port: u16, extra: &[&str]) -> Child {
+    let mut args = vec!["--site", "plant"];
+    args.extend_from_slice(extra);
+    spawn_spy(port, &args)
+}
+
+/// `coop pub` of the MCM three times on site "plant".
+fn publish_mcm(port: u16, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "mcm", "--json", MCM, "--site", "plant", "--count", "3", "--rate", "100",
+    ];
+    args.extend_from_slice(extra);
+    publish(port, &args)
+}
+
+#[test]
+fn a_secure_spy_shows_signed_messages_and_refuses_unsigned_ones_with_the_reason() {
+    let dir = files("pass");
+    let roster = arg(&dir, "roster.json");
+    let key = arg(&dir, "key.pem");
+    // Signed: all three shown.
+    let port = free_port();
+    let watching = spy(
+        port,
+        &[
+            "--secure",
+            "--roster",
+            &roster,
+            "--count",
+            "3",
+            "--timeout",
+            "20",
+        ],
+    );
+    let sent = publish_mcm(
+        port,
+        &["--secure", "--signing-key", &key, "--roster", &roster],
+    );
+    assert!(sent.status.success(), "{}", text(&sent.stderr));
+    let seen = watching.wait_with_output().expect("spy ends");
+    let (out, err) = (text(&seen.stdout), text(&seen.stderr));
+    assert!(seen.status.success(), "{err}");
+    assert_eq!(
+        out.lines()
+            .filter(|l| l.contains(" MCM station 2 uper "))
+            .count(),
+        3,
+        "{out}"
+    );
+    assert!(err.contains("3 messages, 0 refused"), "{err}");
+    // Unsigned: refused, each with the reason, and nothing shown.
+    let port = free_port();
+    let watching = spy(port, &["--secure", "--roster", &roster, "--timeout", "4"]);
+    let sent = publish_mcm(port, &[]);
+    assert!(sent.status.success(), "{}", text(&sent.stderr));
+    let seen = watching.wait_with_output().expect("spy ends");
+    let (out, err) = (text(&seen.stdout), text(&seen.stderr));
+    assert!(!out.contains(" MCM "), "{out}");
+    assert!(err.contains("refused: unsigned"), "{err}");
+    assert!(err.contains("0 messages, 3 refused"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_command_without_its_security_files_does_not_start() {
+    let dir = files("closed");
+    let (key, roster) = (arg(&dir, "key.pem"), arg(&dir, "roster.json"));
+    let (missing, broken) = (arg(&dir, "missing.json"), arg(&dir, "broken.json"));
+    let roster_of_3 = arg(&dir, "roster-of-3.json");
+    let port = free_port();
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &["--secure", "--signing-key", &key],
+            "--secure needs --roster FILE",
+        ),
+        (
+            &["--secure", "--roster", &roster],
+            "--secure needs --signing-key FILE",
+        ),
+        (
+            &["--signing-key", &key, "--roster", &roster],
+            "only with --secure",
+        ),
+        (
+            &["--secure", "--signing-key", &key, "--roster", &missing],
+            "missing.json",
+        ),
+        (
+            &["--secure", "--signing-key", &key, "--roster", &broken],
+            "broken.json: roster",
+        ),
+        (
+            &["--secure", "--signing-key", &roster, "--roster", &roster],
+            "--signing-key",
+        ),
+        (
+            &["--secure", "--signing-key", &key, "--roster", &roster_of_3],
+            "station 2 is not on the roster",
+        ),
+    ];
+    for (args, expected) in cases {
+        let output = publish_mcm(port, args);
+        assert!(!output.status.success(), "{args:?}");
+        let error = text(&output.stderr);
+        assert!(error.contains(expected), "{args:?}: {error}");
+    }
+    // A spy needs the roster too.
+    let watching = spy(port, &["--secure", "--timeout", "1"])
+        .wait_with_output()
+        .expect("ends");
+    assert!(!watching.status.success());
+    assert!(text(&watching.stderr).contains("--secure needs --roster FILE"));
+    std::fs::remove_dir_all(&dir).ok();
 }

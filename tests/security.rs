@@ -41,7 +41,7 @@ fn roster() -> Roster {
 
 fn security(id: u32) -> Option<Security> {
     Some(Security {
-        signing_key: key(id),
+        signing_key: Some(key(id)),
         roster: roster(),
         freshness: Freshness::DEFAULT,
     })
@@ -124,8 +124,6 @@ async fn signed_messages_pass_and_replays_forgeries_and_strangers_do_not() {
     let tap = wiretap(&bus);
     let mut cams = two.subscribe::<Cam>(Scope::Site).expect("sub");
     let mut mcms = two.subscribe::<Mcm>(Scope::Site).expect("sub");
-    // A verifier refuses what was signed in its first 100 ms (docs/security.md).
-    settle(&bus);
 
     // Station 1's messages pass, as they were sent.
     let sent = Message::Cam(cam(1, 7));
@@ -229,7 +227,7 @@ async fn a_station_will_not_start_with_a_roster_that_would_shut_it_out() {
     let mut other_site = security(1).expect("security");
     other_site.roster = Roster::new("elsewhere", roster().members().clone());
     let mut wrong_key = security(1).expect("security");
-    wrong_key.signing_key = key(2);
+    wrong_key.signing_key = Some(key(2));
     let cases = [
         (1, Some(other_site), "the roster is of site \"elsewhere\""),
         (4, security(4), "station 4 is not on the roster"),
@@ -256,8 +254,6 @@ async fn over_zenoh_a_secure_station_hears_every_signed_message_and_no_unsigned_
     let mut cams = two.subscribe::<Cam>(Scope::Site).expect("sub");
     let mut mcms = two.subscribe::<Mcm>(Scope::Site).expect("sub");
     let _ready = barrier(&stations).await;
-    // Past the verifiers' first 100 ms.
-    tokio::time::sleep(Duration::from_millis(150)).await;
     for n in 0..15 {
         one.publish(&Message::Cam(cam(1, n))).expect("publish");
         one.publish(&Message::Mcm(mcm(1, 3, n))).expect("publish");
@@ -277,5 +273,27 @@ async fn over_zenoh_a_secure_station_hears_every_signed_message_and_no_unsigned_
     assert_eq!(
         (stats.received, stats.unsigned, stats.unverified),
         (30, 15, 0)
+    );
+}
+
+#[tokio::test]
+async fn a_listener_without_a_key_hears_the_signed_site_and_cannot_publish() {
+    let bus = bus();
+    let one = station(&bus, 1, security(1)).await.expect("station 1");
+    let listener = Security {
+        signing_key: None,
+        ..security(1).expect("security")
+    };
+    // Not on the roster, and needs not be: it signs nothing.
+    let monitor = station(&bus, 50, Some(listener)).await.expect("a monitor");
+    let mut cams = monitor.subscribe::<Cam>(Scope::Site).expect("sub");
+    settle(&bus);
+    one.publish(&Message::Cam(cam(1, 1))).expect("publish");
+    settle(&bus);
+    assert!(cams.try_recv().is_some());
+    let refused = monitor.publish(&Message::Cam(cam(50, 1)));
+    assert!(
+        matches!(refused, Err(coop::station::PublishError::NoSigningKey)),
+        "{refused:?}"
     );
 }

@@ -185,8 +185,8 @@ pub struct Verifier {
 
 impl Verifier {
     /// A verifier of the stations on `roster`, started at `now`: it refuses what was signed
-    /// before then (and within a kind's `max_ahead` after), so a replay of what it accepted
-    /// before a restart is refused too, with no state kept across the restart.
+    /// before then, so a replay of what it accepted before a restart is refused too, with
+    /// no state kept across the restart.
     pub fn new(roster: Roster, freshness: Freshness, now: Timestamp) -> Self {
         Self {
             roster,
@@ -263,9 +263,11 @@ impl Verifier {
         generated_at: Timestamp,
     ) -> Result<(), VerifyError> {
         let window = self.freshness.of(kind);
-        // Up to a clock's allowance after the start too: a message from a clock that ran
-        // ahead may have been signed "after" the start and accepted before it.
-        if generated_at < self.started_at.plus(window.max_ahead) {
+        // A sender whose clock runs ahead leaves a gap: what it signed just "after" the
+        // start may have been accepted just before it. Such a replay is of a message at
+        // most `max_ahead` + `max_age` old, no older than a duplicate the network makes;
+        // refusing that gap too would refuse every sender for a while after each start.
+        if generated_at < self.started_at {
             return Err(VerifyError::BeforeStart(signer));
         }
         let millis = |d: Duration| u64::try_from(d.as_millis()).unwrap_or(u64::MAX);

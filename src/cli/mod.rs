@@ -63,6 +63,10 @@ enum CliError {
     #[cfg(feature = "zenoh")]
     #[error("{0}")]
     Usage(String),
+    /// A security file is missing, unreadable or invalid.
+    #[cfg(feature = "zenoh")]
+    #[error("security: {0}")]
+    Security(String),
     /// Fewer messages came than --count asked for.
     #[cfg(feature = "zenoh")]
     #[error("timed out: {0}")]

@@ -10,7 +10,7 @@ use coop::station::Station;
 use coop::{Message, MessageKind};
 
 use super::CliError;
-use super::net::{NetworkArgs, runtime};
+use super::net::{NetworkArgs, Role, runtime};
 
 #[derive(Debug, Args)]
 pub(super) struct PubArgs {
@@ -96,10 +96,12 @@ pub(super) fn run(args: &PubArgs) -> Result<(), CliError> {
             args.wait
         )));
     }
+    let security = args.network.security(Role::Sender)?;
     runtime()?.block_on(async {
         let station = Station::builder(args.network.site(), message.station_id())
             .station_type(message.station_type())
             .codec(args.codec)
+            .security(security)
             .zenoh(args.network.zenoh_config())
             .build()
             .await?;

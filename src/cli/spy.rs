@@ -9,14 +9,16 @@ use std::time::Duration;
 use clap::Args;
 use coop::codec::{Codec, Json};
 use coop::keys::Topic;
-use coop::receive::{Decoded, decode_sample};
+use coop::receive::{Decoded, ReceiveError, decode_sample, decode_signed, parse_key};
+use coop::security::Verifier;
 use coop::transport::zenoh::ZenohTransport;
 use coop::transport::{Delivery, PresenceEvent, Transport};
+use coop::units::Timestamp;
 use serde_json::json;
 use tokio::sync::mpsc;
 
 use super::CliError;
-use super::net::{NetworkArgs, clock_time, runtime, unix_now};
+use super::net::{NetworkArgs, Role, clock_time, runtime, unix_now};
 use super::summary::summary;
 
 #[derive(Debug, Args)]
@@ -70,6 +72,12 @@ pub(super) fn run(args: &SpyArgs) -> Result<(), CliError> {
         }
         None => None,
     };
+    // With --secure: only what the roster's stations signed is shown; the rest is refused
+    // with the reason.
+    let verifier = args.network.security(Role::Listener)?.map(|security| {
+        let now = Timestamp::from_duration(unix_now());
+        Verifier::new(security.roster, security.freshness, now)
+    });
     runtime()?.block_on(async {
         let transport = ZenohTransport::open(&args.network.zenoh_config()).await?;
         // Bounded, so that a flood faster than the terminal costs drops (counted), not memory.
@@ -106,6 +114,7 @@ pub(super) fn run(args: &SpyArgs) -> Result<(), CliError> {
             out: std::io::stdout().lock(),
             messages: 0,
             refused: 0,
+            verifier,
         };
         let deadline = timeout.map(|t| tokio::time::Instant::now() + t);
         let outcome = loop {
@@ -151,6 +160,7 @@ struct Printer<W> {
     out: W,
     messages: u64,
     refused: u64,
+    verifier: Option<Verifier>,
 }
 
 impl<W: Write> Printer<W> {
@@ -161,7 +171,7 @@ impl<W: Write> Printer<W> {
                 encoding,
                 payload,
                 at,
-            } => match decode_sample(&key, &encoding, &payload) {
+            } => match self.open(&key, &encoding, &payload, at) {
                 Ok(decoded) => {
                     self.messages += 1;
                     self.message(&key, payload.len(), at, &decoded)
@@ -173,6 +183,23 @@ impl<W: Write> Printer<W> {
                 }
             },
             Seen::Presence { key, alive, at } => self.presence(&key, alive, at),
+        }
+    }
+
+    /// The message of a sample: verified first with --secure.
+    fn open(
+        &mut self,
+        key: &str,
+        encoding: &str,
+        payload: &[u8],
+        at: Duration,
+    ) -> Result<Decoded, ReceiveError> {
+        match &mut self.verifier {
+            None => decode_sample(key, encoding, payload),
+            Some(verifier) => {
+                let now = Timestamp::from_duration(at);
+                decode_signed(verifier, now, parse_key(key)?, encoding, payload)
+            }
         }
     }
 
