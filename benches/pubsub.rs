@@ -23,7 +23,8 @@ use coop::keys::Scope;
 use coop::message::{Destinater, ManeuverContainer, Motion};
 use coop::nalgebra::Point2;
 use coop::position::Position;
-use coop::station::Station;
+use coop::security::{Freshness, Member, Roster, SigningKey};
+use coop::station::{Security, Station};
 use coop::transport::QosClass;
 use coop::transport::zenoh::{ZenohTransport, priority};
 use coop::units::{Acceleration, Eta, GenerationTime, Heading, Speed, YawRate};
@@ -187,13 +188,51 @@ async fn station(
     queue: usize,
     block: bool,
 ) -> Result<Station, Error> {
+    secure_station(session, id, queue, block, None).await
+}
+
+/// [`station`], signing and verifying with `security`.
+async fn secure_station(
+    session: &zenoh::Session,
+    id: u32,
+    queue: usize,
+    block: bool,
+    security: Option<Security>,
+) -> Result<Station, Error> {
     let transport = ZenohTransport::from_session(session.clone(), block);
     Ok(Station::builder("bench", StationId(id))
         .transport(Arc::new(transport))
         .announce(false)
         .queue_capacity(queue)
+        .security(security)
         .build()
         .await?)
+}
+
+/// The signing key of station `id` in the signed runs.
+fn signing_key(id: u32) -> SigningKey {
+    let mut seed = [0x42; 32];
+    seed[..4].copy_from_slice(&id.to_be_bytes());
+    SigningKey::from_bytes(&seed)
+}
+
+/// Security for station `id` (a listener without a key when `signs` is false), on a
+/// roster of the signed runs' senders, `ids`.
+fn bench_security(id: u32, signs: bool, ids: std::ops::Range<u32>) -> Security {
+    let members = ids
+        .map(|id| {
+            let member = Member {
+                station_type: StationType::Iav,
+                key: signing_key(id).verifying_key(),
+            };
+            (StationId(id), member)
+        })
+        .collect();
+    Security {
+        signing_key: signs.then(|| signing_key(id)),
+        roster: Roster::new("bench", members).into(),
+        freshness: Freshness::DEFAULT,
+    }
 }
 
 /// Typed coop: CAMs per second from `publish` to a callback that gets them decoded.
@@ -463,6 +502,42 @@ async fn main() -> Result<(), Error> {
     println!(
         "  coop publish → on::<Cam>(Site)   {typed_site:>8.0}   ratio {:.2}×",
         typed_site / raw_wildcard
+    );
+
+    // Signed against unsigned, the same typed path, alternating in rounds: every CAM
+    // signed by its sender and verified by the receiver before it is decoded.
+    let n_signed = n / 20;
+    let signers = 300..300 + rounds as u32 * 2;
+    let secure_receiver = secure_station(
+        &b,
+        3,
+        n_signed as usize,
+        true,
+        Some(bench_security(3, false, signers.clone())),
+    )
+    .await?;
+    let (mut unsigned, mut signed) = (Vec::new(), Vec::new());
+    for round in 0..rounds as u32 {
+        let id = signers.start + 2 * round;
+        let exact = |id| Scope::Station(StationId(id));
+        let plain = station(&a, id, 1, true).await?;
+        unsigned.push(typed_throughput(&plain, &receiver, n_signed, false, exact(id)).await?);
+        let security = bench_security(id + 1, true, signers.clone());
+        let signer = secure_station(&a, id + 1, 1, true, Some(security)).await?;
+        let rate = typed_throughput(&signer, &secure_receiver, n_signed, false, exact(id + 1));
+        signed.push(rate.await?);
+    }
+    if secure_receiver.stats().rejected() > 0 {
+        return Err(format!("refused: {:?}", secure_receiver.stats()).into());
+    }
+    let (unsigned, signed) = (median(unsigned), median(signed));
+    println!(
+        "\nSigned against unsigned CAM throughput, {n_signed} messages, median of {rounds} rounds (msg/s):"
+    );
+    println!("  coop publish → on::<Cam>                 {unsigned:>10.0}");
+    println!(
+        "  the same, signed and verified (Ed25519)  {signed:>10.0}   ratio {:.3}×",
+        signed / unsigned
     );
 
     // Round trips with Zenoh's default congestion control (drop), as the raw ping/pong.

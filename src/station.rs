@@ -91,8 +91,9 @@ pub struct Security {
     /// The station's Ed25519 key; `None` for a station that only listens (a monitor),
     /// which then cannot publish.
     pub signing_key: Option<SigningKey>,
-    /// The site's stations and their keys.
-    pub roster: Roster,
+    /// The site's stations and their keys (shared: every station of a simulated site
+    /// holds the same).
+    pub roster: Arc<Roster>,
     /// How fresh each kind of message must be.
     pub freshness: Freshness,
 }

@@ -192,7 +192,7 @@ fn a_scenario_file_runs_like_a_built_in() {
 }
 
 #[test]
-fn live_runs_on_zenoh_peers_and_says_so_in_the_report() {
+fn live_runs_on_zenoh_peers_signed_and_says_so_in_the_report() {
     let out = out_dir("live");
     let output = coop_sim_into(
         &out,
@@ -203,6 +203,7 @@ fn live_runs_on_zenoh_peers_and_says_so_in_the_report() {
             "--policy",
             "priority",
             "--live",
+            "--secure",
         ],
     );
     assert!(output.status.success(), "{output:?}");
@@ -216,9 +217,11 @@ fn live_runs_on_zenoh_peers_and_says_so_in_the_report() {
         serde_json::from_slice(&std::fs::read(out.join("report.json")).expect("report.json"))
             .expect("JSON");
     assert_eq!(report["clock"], "wall");
-    assert!(
-        report["runs"][0]["messages"]["mcm"].as_u64() >= Some(2),
-        "{report}"
-    );
+    assert_eq!(report["secure"], true);
+    let mcms = report["runs"][0]["messages"]["mcm"].as_u64().unwrap_or(0);
+    assert!(mcms >= 2, "{report}");
+    // Every MCM carries its 92 bytes of envelope and signature.
+    let bytes = report["runs"][0]["bytes"]["mcm"].as_u64().unwrap_or(0);
+    assert!(bytes >= mcms * (92 + 20), "{report}");
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -42,7 +42,7 @@ fn roster() -> Roster {
 fn security(id: u32) -> Option<Security> {
     Some(Security {
         signing_key: Some(key(id)),
-        roster: roster(),
+        roster: roster().into(),
         freshness: Freshness::DEFAULT,
     })
 }
@@ -225,7 +225,7 @@ async fn two_subscriptions_of_one_station_each_hear_a_message_once() {
 async fn a_station_will_not_start_with_a_roster_that_would_shut_it_out() {
     let bus = bus();
     let mut other_site = security(1).expect("security");
-    other_site.roster = Roster::new("elsewhere", roster().members().clone());
+    other_site.roster = Roster::new("elsewhere", roster().members().clone()).into();
     let mut wrong_key = security(1).expect("security");
     wrong_key.signing_key = Some(key(2));
     let cases = [

@@ -342,3 +342,49 @@ fn brief(report: &RunReport) -> String {
         report.stops
     )
 }
+
+#[tokio::test]
+async fn signed_runs_go_as_unsigned_ones_every_message_92_bytes_longer() {
+    for (name, policy) in [
+        ("crossroads", SimPolicy::Priority),
+        ("deadlock", SimPolicy::Supervisor),
+    ] {
+        let scene = scenario::by_name(name, None).expect("a valid built-in scenario");
+        let plain = run(&scene, policy, &SimOptions::default())
+            .await
+            .expect("a run");
+        let options = SimOptions {
+            secure: true,
+            ..SimOptions::default()
+        };
+        let signed = run(&scene, policy, &options).await.expect("a run");
+        // Every station verified every message it was handed: nothing was refused, so
+        // the run is the same run.
+        assert!(signed.secure && !plain.secure);
+        assert_eq!(
+            (
+                signed.missions_completed,
+                signed.collisions,
+                signed.conflict_zone_violations
+            ),
+            (plain.missions_completed, 0, 0),
+            "{name}: {}",
+            brief(&signed)
+        );
+        assert_eq!(signed.deliveries, plain.deliveries, "{name}");
+        assert_eq!(
+            signed.mean_intersection_wait_s,
+            plain.mean_intersection_wait_s
+        );
+        assert_eq!(signed.traffic.len(), plain.traffic.len());
+        for (kind, traffic) in &plain.traffic {
+            let with_signature = signed.traffic[kind];
+            assert_eq!(with_signature.messages, traffic.messages, "{name} {kind:?}");
+            assert_eq!(
+                with_signature.bytes,
+                traffic.bytes + 92 * traffic.messages,
+                "{name} {kind:?}"
+            );
+        }
+    }
+}

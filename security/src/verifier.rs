@@ -3,6 +3,7 @@
 //! not accepted before: also not after this receiver restarted.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::Duration;
 
 use coop_codecs::CodecId;
@@ -177,7 +178,8 @@ pub struct Verified<'a> {
 /// and the sequence numbers accepted in it.
 #[derive(Debug, Clone)]
 pub struct Verifier {
-    roster: Roster,
+    /// Shared: a station has a verifier per subscription, a site thousands of stations.
+    roster: Arc<Roster>,
     freshness: Freshness,
     started_at: Timestamp,
     heard: BTreeMap<StationId, (Timestamp, ReplayWindow)>,
@@ -187,9 +189,9 @@ impl Verifier {
     /// A verifier of the stations on `roster`, started at `now`: it refuses what was signed
     /// before then, so a replay of what it accepted before a restart is refused too, with
     /// no state kept across the restart.
-    pub fn new(roster: Roster, freshness: Freshness, now: Timestamp) -> Self {
+    pub fn new(roster: impl Into<Arc<Roster>>, freshness: Freshness, now: Timestamp) -> Self {
         Self {
-            roster,
+            roster: roster.into(),
             freshness,
             started_at: now,
             heard: BTreeMap::new(),

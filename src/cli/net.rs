@@ -111,7 +111,7 @@ impl NetworkArgs {
         };
         Ok(Some(Security {
             signing_key,
-            roster,
+            roster: roster.into(),
             freshness: Freshness::DEFAULT,
         }))
     }

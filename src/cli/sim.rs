@@ -69,6 +69,11 @@ pub(super) struct SimArgs {
     /// machine's: --loss and --latency do not apply).
     #[arg(long)]
     live: bool,
+    /// Every station signs what it sends and hears only signed messages of the run's
+    /// stations (Ed25519, keys made up for the run; docs/security.md): byte counts are
+    /// then those of signed messages.
+    #[arg(long)]
+    secure: bool,
 }
 
 const DEFAULT_LATENCY: u64 = 2;
@@ -176,6 +181,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
                 netem,
                 duration: Duration::from_secs(args.duration),
                 codec: args.codec,
+                secure: args.secure,
                 ..SimOptions::default()
             };
             let label = format!(
@@ -208,6 +214,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         "scenario": scenario.name,
         "clock": clock,
         "tile_size_m": tiles,
+        "secure": args.secure,
         "runs": runs,
     });
     std::fs::create_dir_all(&args.out)?;

@@ -16,7 +16,7 @@ use coop_core::units::Timestamp;
 use coop_transport::memory::MemoryBus;
 
 use super::{RuntimeError, Traffic};
-use crate::station::{Listener, Station};
+use crate::station::{Listener, Security, Station};
 
 /// What a station was handed and has not taken in yet: filled as the bus delivers (on
 /// this thread, during `advance_to`), emptied at the step that follows. Plain and
@@ -118,11 +118,26 @@ impl Lockstep {
         core: Core,
         station_type: coop_core::codes::StationType,
     ) -> Result<usize, RuntimeError> {
+        self.add_secure(core, station_type, None).await
+    }
+
+    /// [`add`](Self::add), the station signing what it sends and hearing only signed
+    /// messages of the roster's stations, under `security`.
+    ///
+    /// # Errors
+    /// As [`add`](Self::add), and when the station refuses the security set-up.
+    pub async fn add_secure(
+        &mut self,
+        core: Core,
+        station_type: coop_core::codes::StationType,
+        security: Option<Security>,
+    ) -> Result<usize, RuntimeError> {
         let wakeup = core.next_wakeup();
         let network = Station::builder(&self.site, core.id())
             .station_type(station_type)
             .codec(self.codec)
             .tiling(self.tiling)
+            .security(security)
             .transport(std::sync::Arc::new(self.bus.endpoint()))
             .build()
             .await

@@ -14,11 +14,17 @@ use coop_core::units::Timestamp;
 
 use super::SimError;
 use crate::runtime::{Lockstep, Traffic};
+use crate::station::Security;
 
 /// The stations of a run.
 pub(super) trait Fleet {
-    /// Adds a station; returns its index.
-    async fn add(&mut self, core: Core, station_type: StationType) -> Result<usize, SimError>;
+    /// Adds a station, signing and verifying under `security` if given; returns its index.
+    async fn add(
+        &mut self,
+        core: Core,
+        station_type: StationType,
+        security: Option<Security>,
+    ) -> Result<usize, SimError>;
 
     /// Waits until every station hears every other, before the run starts.
     async fn ready(&mut self) -> Result<(), SimError>;
@@ -61,8 +67,13 @@ pub(super) trait Fleet {
 }
 
 impl Fleet for Lockstep {
-    async fn add(&mut self, core: Core, station_type: StationType) -> Result<usize, SimError> {
-        Ok(Lockstep::add(self, core, station_type).await?)
+    async fn add(
+        &mut self,
+        core: Core,
+        station_type: StationType,
+        security: Option<Security>,
+    ) -> Result<usize, SimError> {
+        Ok(Lockstep::add_secure(self, core, station_type, security).await?)
     }
 
     async fn ready(&mut self) -> Result<(), SimError> {

@@ -20,7 +20,7 @@ use tokio::time::Instant;
 use super::SimError;
 use super::fleet::Fleet;
 use crate::runtime::{Runtime, Traffic};
-use crate::station::Station;
+use crate::station::{Security, Station};
 
 /// How long the peers may take to find each other.
 const PATIENCE: Duration = Duration::from_secs(10);
@@ -73,13 +73,19 @@ fn ready_key(index: usize) -> String {
 }
 
 impl Fleet for Live {
-    async fn add(&mut self, core: Core, station_type: StationType) -> Result<usize, SimError> {
+    async fn add(
+        &mut self,
+        core: Core,
+        station_type: StationType,
+        security: Option<Security>,
+    ) -> Result<usize, SimError> {
         let port = free_port()?;
         let connect: Vec<String> = self.ports.iter().map(|&p| endpoint(p)).collect();
         let config = ZenohConfig::local_peer(&[endpoint(port)], &connect);
         let network = Station::builder(&self.site, core.id())
             .station_type(station_type)
             .codec(self.codec)
+            .security(security)
             .zenoh(config)
             .build()
             .await

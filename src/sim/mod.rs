@@ -11,6 +11,7 @@ mod live;
 pub mod scenario;
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::Duration;
 
 use coop_codecs::CodecId;
@@ -23,6 +24,7 @@ use coop_core::random::SplitMix64;
 use coop_core::services::negotiation::{NegotiationConfig, Policy};
 use coop_core::station::{Station as Core, StationConfig};
 use coop_core::units::{Acceleration, Heading, Speed, Timestamp, YawRate};
+use coop_security::{Freshness, Member, Roster, SigningKey};
 use coop_sim::map::{LaneId, NodeId};
 use coop_sim::mission::Progress;
 use coop_sim::obstacles::scatter_goods;
@@ -34,6 +36,7 @@ use coop_transport::memory::{MemoryBus, Netem};
 use nalgebra::Point2;
 
 use crate::runtime::{Lockstep, RuntimeError, Traffic};
+use crate::station::Security;
 pub use coop_sim::{map, mission, motion, obstacles, path, sensors, site, svg, world};
 use driver::{Driver, STILL, Start};
 use fleet::Fleet;
@@ -65,6 +68,9 @@ pub struct SimOptions {
     pub codec: CodecId,
     /// The world's time step.
     pub step: Duration,
+    /// Every station signs what it sends and hears only signed messages of the site's
+    /// stations (docs/security.md), with keys made up for the run.
+    pub secure: bool,
 }
 
 impl Default for SimOptions {
@@ -75,6 +81,7 @@ impl Default for SimOptions {
             duration: Duration::from_secs(120),
             codec: CodecId::Uper,
             step: Duration::from_millis(50),
+            secure: false,
         }
     }
 }
@@ -122,6 +129,8 @@ pub struct RunReport {
     /// Message copies handed to stations that subscribed to them (what the stations had
     /// to decode and handle): tiled sites keep this growing with local density.
     pub deliveries: u64,
+    /// Whether every message was signed; `traffic`'s bytes are then the signed ones.
+    pub secure: bool,
     /// Messages and encoded bytes, per kind.
     pub traffic: BTreeMap<MessageKind, Traffic>,
     /// The simulated time the run took, s.
@@ -279,6 +288,10 @@ impl<'a, F: Fleet> Run<'a, F> {
         let map = &scenario.map;
         let config = station_config(scenario, policy);
         let mut report = empty_report(scenario, policy, options.seed);
+        report.secure = options.secure;
+        let security = options
+            .secure
+            .then(|| SiteKeys::new(scenario, policy == SimPolicy::Supervisor));
         let mut world = World::default();
         world.obstacles.clone_from(&scenario.goods);
         world.walkers.clone_from(&scenario.walkers);
@@ -289,7 +302,8 @@ impl<'a, F: Fleet> Run<'a, F> {
         for (index, spec) in scenario.robots.iter().enumerate() {
             check_robot(map, index, spec)?;
             let core = Core::new(config.clone(), robot_id(index), StationType::Iav)?;
-            let station = fleet.add(core, StationType::Iav).await?;
+            let keys = security.as_ref().map(|keys| keys.of(robot_id(index)));
+            let station = fleet.add(core, StationType::Iav, keys).await?;
             let mut driver = Driver::new(station, Progress::new(spec.mission.clone()));
             let path = driver.plan(map, Start::At(spec.start, None), &mut report);
             driver.done = path.is_none();
@@ -306,7 +320,8 @@ impl<'a, F: Fleet> Run<'a, F> {
             for intersection in map.intersections() {
                 let id = supervisor_of(intersection.id);
                 let core = Core::new(config.clone(), id, StationType::Beacon)?;
-                let station = fleet.add(core, StationType::Beacon).await?;
+                let keys = security.as_ref().map(|keys| keys.of(id));
+                let station = fleet.add(core, StationType::Beacon, keys).await?;
                 let centre = map.waypoint(intersection.node);
                 if let Some(tiling) = scenario.tiling {
                     let near = neighbourhood(tiling, centre, &[intersection.id], id);
@@ -556,6 +571,7 @@ fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) -> RunReport 
         urgent_requests: 0,
         messages: 0,
         deliveries: 0,
+        secure: false,
         traffic: BTreeMap::new(),
         elapsed_s: 0.0,
         picture: Picture {
@@ -647,6 +663,54 @@ fn station_config(scenario: &Scenario, policy: SimPolicy) -> StationConfig {
     StationConfig {
         negotiation: NegotiationConfig::new(negotiation),
         ..StationConfig::VEHICLE
+    }
+}
+
+/// Every station's key and the roster of them all, for a run with `secure`. Made up from
+/// each station's id: a simulation's keys protect nothing, they only cost what real
+/// ones do.
+struct SiteKeys {
+    roster: Arc<Roster>,
+}
+
+impl SiteKeys {
+    fn new(scenario: &Scenario, supervisors: bool) -> Self {
+        let robots = (0..scenario.robots.len()).map(robot_id);
+        let beacons = scenario
+            .map
+            .intersections()
+            .iter()
+            .map(|i| supervisor_of(i.id));
+        let members = robots
+            .map(|id| (id, StationType::Iav))
+            .chain(
+                beacons
+                    .filter(|_| supervisors)
+                    .map(|id| (id, StationType::Beacon)),
+            )
+            .map(|(id, station_type)| {
+                let key = Self::key(id).verifying_key();
+                (id, Member { station_type, key })
+            })
+            .collect();
+        Self {
+            roster: Arc::new(Roster::new(&scenario.name, members)),
+        }
+    }
+
+    fn key(station: StationId) -> SigningKey {
+        let mut seed = *b"coop-sim: not a secret key .....";
+        seed[28..].copy_from_slice(&station.0.to_be_bytes());
+        SigningKey::from_bytes(&seed)
+    }
+
+    /// The security of station `station`.
+    fn of(&self, station: StationId) -> Security {
+        Security {
+            signing_key: Some(Self::key(station)),
+            roster: Arc::clone(&self.roster),
+            freshness: Freshness::DEFAULT,
+        }
     }
 }
 
