@@ -328,6 +328,10 @@ impl StationBuilder {
             .codec
             .codec()
             .ok_or(StationError::NoCodec(self.codec))?;
+        // Before the network is joined: a station set up to be secure never runs otherwise.
+        if let Some(security) = &self.security {
+            check_roster(security, site.as_str(), self.station_id)?;
+        }
         #[cfg(feature = "zenoh")]
         let mut zenoh = None;
         let transport = match self.transport {
@@ -345,7 +349,6 @@ impl StationBuilder {
         let (signer, verifier) = match self.security {
             Some(security) => {
                 let now = Timestamp::from_duration(transport.now());
-                check_roster(&security, site.as_str(), self.station_id)?;
                 let signer = security
                     .signing_key
                     .map(|key| Mutex::new(MessageSigner::new(self.station_id, key, now)));
