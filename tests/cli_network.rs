@@ -1,6 +1,7 @@
 //! `coop pub` and `coop spy` as processes, peers on loopback with multicast off; with
 //! `--secure`, signed messages pass, unsigned ones are refused with the reason, and a
-//! command missing a security file does not start.
+//! command missing a security file does not start; `coop pki issue` makes the keys and
+//! the roster.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -302,33 +303,38 @@ fn publish_mcm(port: u16, extra: &[&str]) -> Output {
     publish(port, &args)
 }
 
+/// `coop pub --secure` of three MCMs to `coop spy --secure` waiting for them; the spy's
+/// stdout and stderr, once both succeeded.
+fn signed_mcms_to_a_secure_spy(key: &str, roster: &str) -> (String, String) {
+    let port = free_port();
+    let spy_args = [
+        "--secure",
+        "--roster",
+        roster,
+        "--count",
+        "3",
+        "--timeout",
+        "20",
+    ];
+    let watching = spy(port, &spy_args);
+    let sent = publish_mcm(
+        port,
+        &["--secure", "--signing-key", key, "--roster", roster],
+    );
+    assert!(sent.status.success(), "{}", text(&sent.stderr));
+    let seen = watching.wait_with_output().expect("spy ends");
+    let (out, err) = (text(&seen.stdout), text(&seen.stderr));
+    assert!(seen.status.success(), "{err}");
+    (out, err)
+}
+
 #[test]
 fn a_secure_spy_shows_signed_messages_and_refuses_unsigned_ones_with_the_reason() {
     let dir = files("pass");
     let roster = arg(&dir, "roster.json");
     let key = arg(&dir, "key.pem");
     // Signed: all three shown.
-    let port = free_port();
-    let watching = spy(
-        port,
-        &[
-            "--secure",
-            "--roster",
-            &roster,
-            "--count",
-            "3",
-            "--timeout",
-            "20",
-        ],
-    );
-    let sent = publish_mcm(
-        port,
-        &["--secure", "--signing-key", &key, "--roster", &roster],
-    );
-    assert!(sent.status.success(), "{}", text(&sent.stderr));
-    let seen = watching.wait_with_output().expect("spy ends");
-    let (out, err) = (text(&seen.stdout), text(&seen.stderr));
-    assert!(seen.status.success(), "{err}");
+    let (out, err) = signed_mcms_to_a_secure_spy(&key, &roster);
     assert_eq!(
         out.lines()
             .filter(|l| l.contains(" MCM station 2 uper "))
@@ -399,5 +405,114 @@ fn a_command_without_its_security_files_does_not_start() {
         .expect("ends");
     assert!(!watching.status.success());
     assert!(text(&watching.stderr).contains("--secure needs --roster FILE"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn pki_issue(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_coop"))
+        .current_dir(dir)
+        .args(["pki", "issue"])
+        .args(args)
+        .output()
+        .expect("coop pki runs")
+}
+
+/// The public key of a PEM key file, in hex, as OpenSSL reads it.
+fn openssl_public_hex(path: &Path) -> String {
+    let der = Command::new("openssl")
+        .args(["pkey", "-pubout", "-outform", "DER", "-in"])
+        .arg(path)
+        .output()
+        .expect("openssl runs");
+    assert!(der.status.success(), "{}", text(&der.stderr));
+    let raw = &der.stdout[der.stdout.len() - 32..];
+    raw.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn roster_keys(dir: &Path) -> Vec<(u64, String)> {
+    let roster: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("roster.json")).expect("roster"))
+            .expect("JSON");
+    roster["stations"]
+        .as_array()
+        .expect("stations")
+        .iter()
+        .map(|s| {
+            (
+                s["id"].as_u64().unwrap_or(0),
+                s["public_key"].as_str().unwrap_or("").to_owned(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn pki_issue_makes_keys_openssl_reads_and_a_roster_that_lets_them_talk() {
+    let dir = std::env::temp_dir().join(format!("coop-pki-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a temp dir");
+    let base = ["--roster", "roster.json"];
+    let issue = |extra: &[&str]| pki_issue(&dir, &[&base[..], extra].concat());
+    // A first station starts the roster; a second joins it.
+    let made = issue(&["--station", "2", "--site", "plant", "--key-out", "s2.pem"]);
+    assert!(made.status.success(), "{}", text(&made.stderr));
+    assert!(
+        text(&made.stdout).contains("station 2 (iav)"),
+        "{}",
+        text(&made.stdout)
+    );
+    let made = issue(&["--station", "3", "--type", "beacon", "--key-out", "s3.pem"]);
+    assert!(made.status.success(), "{}", text(&made.stderr));
+    let expected = vec![
+        (2, openssl_public_hex(&dir.join("s2.pem"))),
+        (3, openssl_public_hex(&dir.join("s3.pem"))),
+    ];
+    assert_eq!(roster_keys(&dir), expected);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(dir.join("s2.pem"))
+            .expect("key")
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o777, 0o600, "only its owner reads a key");
+    }
+    // Refused, and nothing changed: a station twice, a key file over another, another site.
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["--station", "3", "--key-out", "again.pem"],
+            "station 3 is listed twice",
+        ),
+        (&["--station", "4", "--key-out", "s3.pem"], "s3.pem"),
+        (
+            &["--station", "4", "--site", "other", "--key-out", "s4.pem"],
+            "the roster is of site plant",
+        ),
+        (
+            &["--station", "4", "--type", "tram", "--key-out", "s4.pem"],
+            "--type tram",
+        ),
+    ];
+    for (args, message) in cases {
+        let refused = issue(args);
+        assert!(!refused.status.success(), "{args:?}");
+        assert!(
+            text(&refused.stderr).contains(message),
+            "{args:?}: {}",
+            text(&refused.stderr)
+        );
+    }
+    assert_eq!(roster_keys(&dir), expected);
+    assert!(!dir.join("again.pem").exists() && !dir.join("s4.pem").exists());
+    // A rotation: station 3 gets a new key.
+    let rotated = issue(&["--station", "3", "--replace", "--key-out", "s3-new.pem"]);
+    assert!(rotated.status.success(), "{}", text(&rotated.stderr));
+    let keys = roster_keys(&dir);
+    assert_eq!(keys[1], (3, openssl_public_hex(&dir.join("s3-new.pem"))));
+    assert_ne!(keys[1], expected[1]);
+    // The issued key and roster carry signed MCMs from pub to spy.
+    let (key, roster) = (arg(&dir, "s2.pem"), arg(&dir, "roster.json"));
+    let (_, err) = signed_mcms_to_a_secure_spy(&key, &roster);
+    assert!(err.contains("3 messages, 0 refused"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -20,7 +20,7 @@ mod verifier;
 pub use ed25519_dalek::{SigningKey, VerifyingKey};
 pub use envelope::{EnvelopeError, OVERHEAD, SIGNED_CONTENT_TYPE};
 pub use replay::WINDOW as REPLAY_WINDOW;
-pub use roster::{Member, Roster, RosterError, hex, signing_key_from_pem};
+pub use roster::{Member, Roster, RosterError, hex, signing_key_from_pem, signing_key_to_pem};
 pub use signer::MessageSigner;
 pub use verifier::{Freshness, Verified, Verifier, VerifyError, Window};
 

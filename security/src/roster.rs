@@ -14,7 +14,7 @@ use std::collections::BTreeMap;
 
 use coop_core::codes::StationType;
 use coop_core::ids::StationId;
-use ed25519_dalek::pkcs8::DecodePrivateKey;
+use ed25519_dalek::pkcs8::{DecodePrivateKey, EncodePrivateKey};
 use ed25519_dalek::{PUBLIC_KEY_LENGTH, SigningKey, VerifyingKey};
 use serde::Deserialize;
 
@@ -97,8 +97,7 @@ impl Roster {
         if file.stations.is_empty() {
             return Err(RosterError::Empty);
         }
-        let mut members = BTreeMap::new();
-        let mut owner_of_key = BTreeMap::new();
+        let mut roster = Self::new(&file.site, BTreeMap::new());
         for entry in file.stations {
             let named = &entry.station_type;
             let by_code = || named.parse().ok().map(StationType::from_code);
@@ -109,15 +108,32 @@ impl Roster {
                     name: entry.station_type.clone(),
                 })?;
             let key = public_key(&entry.public_key).ok_or(RosterError::PublicKey(entry.id))?;
-            if let Some(other) = owner_of_key.insert(key.to_bytes(), entry.id) {
-                return Err(RosterError::SharedKey(other, entry.id));
-            }
-            let member = Member { station_type, key };
-            if members.insert(StationId(entry.id), member).is_some() {
-                return Err(RosterError::Twice(entry.id));
-            }
+            roster.insert(StationId(entry.id), Member { station_type, key })?;
         }
-        Ok(Self::new(&file.site, members))
+        Ok(roster)
+    }
+
+    /// Adds `station`, refused if it is listed already or another station has its key.
+    pub fn insert(&mut self, station: StationId, member: Member) -> Result<(), RosterError> {
+        if self.members.contains_key(&station) {
+            return Err(RosterError::Twice(station.0));
+        }
+        self.replace(station, member)
+    }
+
+    /// Adds `station`, or gives it a new key and type if it is listed (a key rotation);
+    /// refused if another station has the key.
+    pub fn replace(&mut self, station: StationId, member: Member) -> Result<(), RosterError> {
+        let owner = self
+            .members
+            .iter()
+            .find(|(id, other)| **id != station && other.key == member.key);
+        if let Some((other, _)) = owner {
+            let (a, b) = (other.0.min(station.0), other.0.max(station.0));
+            return Err(RosterError::SharedKey(a, b));
+        }
+        self.members.insert(station, member);
+        Ok(())
     }
 
     /// The roster as a file's text (public keys in hex).
@@ -151,6 +167,20 @@ impl Roster {
     pub fn key_of(&self, station: StationId) -> Option<&VerifyingKey> {
         self.members.get(&station).map(|member| &member.key)
     }
+}
+
+/// A signing key as the text of a PKCS#8 PEM file (what [`signing_key_from_pem`] reads).
+/// Version 1, the secret alone, as `openssl genpkey` writes it: OpenSSL 3.0 does not read
+/// the version 2 form that also holds the public key.
+pub fn signing_key_to_pem(key: &SigningKey) -> Result<String, RosterError> {
+    let secret = ed25519_dalek::ed25519::pkcs8::KeypairBytes {
+        secret_key: key.to_bytes(),
+        public_key: None,
+    };
+    secret
+        .to_pkcs8_pem(ed25519_dalek::pkcs8::spki::der::pem::LineEnding::LF)
+        .map(|pem| pem.to_string())
+        .map_err(|e| RosterError::SigningKey(e.to_string()))
 }
 
 /// A signing key from the text of a PKCS#8 PEM file.

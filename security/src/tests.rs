@@ -330,3 +330,33 @@ fn a_roster_file_reads_back_and_bad_ones_say_why() {
         Err(crate::RosterError::Format(_))
     ));
 }
+
+#[test]
+fn a_key_written_as_pem_reads_back_and_a_roster_takes_stations_one_key_each() {
+    let pem = crate::signing_key_to_pem(&key(SEVEN)).expect("PEM");
+    assert!(pem.starts_with("-----BEGIN PRIVATE KEY-----"), "{pem}");
+    let read = crate::signing_key_from_pem(&pem).expect("reads back");
+    assert_eq!(read.to_bytes(), key(SEVEN).to_bytes());
+
+    let mut roster = roster();
+    let member = |id| Member {
+        station_type: StationType::Beacon,
+        key: key(id).verifying_key(),
+    };
+    assert_eq!(
+        roster.insert(SEVEN, member(SEVEN)),
+        Err(crate::RosterError::Twice(7))
+    );
+    assert_eq!(
+        roster.insert(StationId(11), member(NINE)),
+        Err(crate::RosterError::SharedKey(9, 11))
+    );
+    assert_eq!(roster.insert(StationId(11), member(StationId(11))), Ok(()));
+    // A rotation: station 7 gets a new key; the old one verifies nothing of it any more.
+    assert_eq!(roster.replace(SEVEN, member(StationId(12))), Ok(()));
+    assert_eq!(
+        roster.key_of(SEVEN),
+        Some(&key(StationId(12)).verifying_key())
+    );
+    assert_eq!(roster.members().len(), 3);
+}

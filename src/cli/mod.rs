@@ -8,6 +8,8 @@ mod hex;
 #[cfg(feature = "zenoh")]
 mod net;
 #[cfg(feature = "zenoh")]
+mod pki;
+#[cfg(feature = "zenoh")]
 mod publish;
 mod sim;
 #[cfg(feature = "zenoh")]
@@ -45,6 +47,9 @@ enum Command {
     Spy(spy::SpyArgs),
     /// Simulate a scenario under each policy on a virtual clock and compare them.
     Sim(sim::SimArgs),
+    /// The site's keys: a station's signing key and the roster of public keys.
+    #[cfg(feature = "zenoh")]
+    Pki(pki::PkiArgs),
 }
 
 /// Errors that end a command.
@@ -107,6 +112,8 @@ pub(crate) fn main() -> ExitCode {
         #[cfg(feature = "zenoh")]
         Command::Spy(args) => spy::run(args),
         Command::Sim(args) => sim::run_command(args, io::stdout().lock()),
+        #[cfg(feature = "zenoh")]
+        Command::Pki(args) => pki::run(args, io::stdout().lock()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
