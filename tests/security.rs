@@ -259,12 +259,12 @@ async fn over_zenoh_a_secure_station_hears_every_signed_message_and_no_unsigned_
         one.publish(&Message::Mcm(mcm(1, 3, n))).expect("publish");
         open.publish(&Message::Cam(cam(3, n))).expect("publish");
     }
-    let quiet = Duration::from_millis(300);
-    let heard = take_exactly(&mut cams, 15, quiet).await;
-    assert!(heard.iter().all(|r| r.sender == StationId(1)));
-    assert_eq!(take_exactly(&mut mcms, 15, quiet).await.len(), 15);
-    within("station 3's samples counted", async {
-        while two.stats().unsigned < 15 {
+    within("station 2 handed all 45 samples", async {
+        loop {
+            let stats = two.stats();
+            if stats.received + stats.unsigned + stats.unverified >= 45 {
+                break;
+            }
             tokio::time::sleep(Duration::from_millis(10)).await;
         }
     })
@@ -272,8 +272,13 @@ async fn over_zenoh_a_secure_station_hears_every_signed_message_and_no_unsigned_
     let stats = two.stats();
     assert_eq!(
         (stats.received, stats.unsigned, stats.unverified),
-        (30, 15, 0)
+        (30, 15, 0),
+        "{stats:?}"
     );
+    let quiet = Duration::from_millis(300);
+    let heard = take_exactly(&mut cams, 15, quiet).await;
+    assert!(heard.iter().all(|r| r.sender == StationId(1)));
+    assert_eq!(take_exactly(&mut mcms, 15, quiet).await.len(), 15);
 }
 
 #[tokio::test]
