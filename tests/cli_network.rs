@@ -425,8 +425,7 @@ fn openssl_public_hex(path: &Path) -> String {
         .output()
         .expect("openssl runs");
     assert!(der.status.success(), "{}", text(&der.stderr));
-    let raw = &der.stdout[der.stdout.len() - 32..];
-    raw.iter().map(|b| format!("{b:02x}")).collect()
+    coop::security::hex(&der.stdout[der.stdout.len() - 32..])
 }
 
 fn roster_keys(dir: &Path) -> Vec<(u64, String)> {

@@ -272,17 +272,13 @@ impl Verifier {
         if generated_at < self.started_at {
             return Err(VerifyError::BeforeStart(signer));
         }
-        let millis = |d: Duration| u64::try_from(d.as_millis()).unwrap_or(u64::MAX);
-        if generated_at > now {
-            let ahead_ms = generated_at.0 - now.0;
-            if ahead_ms > millis(window.max_ahead) {
-                return Err(VerifyError::Ahead { signer, ahead_ms });
-            }
-        } else {
-            let age_ms = now.0 - generated_at.0;
-            if age_ms > millis(window.max_age) {
-                return Err(VerifyError::Stale { signer, age_ms });
-            }
+        if generated_at > now.plus(window.max_ahead) {
+            let ahead_ms = generated_at.millis() - now.millis();
+            return Err(VerifyError::Ahead { signer, ahead_ms });
+        }
+        if now.since(generated_at) > window.max_age {
+            let age_ms = now.millis() - generated_at.millis();
+            return Err(VerifyError::Stale { signer, age_ms });
         }
         Ok(())
     }
