@@ -708,6 +708,26 @@ impl Selection {
     pub fn presence_key_expr(site: &Site) -> String {
         format!("{}/alive/**", site.root())
     }
+
+    /// The key expressions of a site's messages, all kinds, every scope: what a station
+    /// that hears the whole site subscribes to, and what access control lets it hear.
+    pub fn site_key_expr(site: &Site) -> String {
+        format!("{}/**", site.root())
+    }
+}
+
+/// The key expressions that cover exactly the messages `station` publishes (not its
+/// presence token: [`Topic::alive`]): its access-control rule, so that it may write its own
+/// keys and no other station's. They follow from the publisher's fixed place in every key.
+pub fn published_by(site: &Site, station: StationId) -> Vec<String> {
+    let (root, id) = (site.root(), station.0);
+    vec![
+        format!("{root}/station/{id}/**"),
+        format!("{root}/tile/*/*/*/cam/{id}"),
+        format!("{root}/tile/*/*/*/cpm/{id}"),
+        format!("{root}/intersection/*/mcm/{id}"),
+        format!("{root}/intersection/*/ack/*/{id}"),
+    ]
 }
 
 #[cfg(test)]
