@@ -11,6 +11,8 @@
 
 #![forbid(unsafe_code)]
 
+pub mod acl;
+pub mod certificates;
 pub mod envelope;
 mod replay;
 mod roster;
