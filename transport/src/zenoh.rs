@@ -70,6 +70,30 @@ pub struct ZenohConfig {
     pub multicast: Option<bool>,
     /// Make every class block rather than drop when a queue is full (see the module docs).
     pub block_when_congested: bool,
+    /// Mutual TLS on every link (feature `tls`): see [`Tls`].
+    pub tls: Option<Tls>,
+}
+
+/// Mutual TLS: the station's certificate and key, and the site's CA that every peer's
+/// certificate must chain to (docs/security.md, "Links").
+///
+/// With it, every endpoint must be `quic/…` (QUIC, TLS 1.3 inside) or `tls/…` (TLS over
+/// TCP), listening included (a peer with no `--listen` listens on `quic/[::]:0`, a router on
+/// `quic/[::]:7447`): a plain `tcp/` or `udp/` endpoint, from the options or the
+/// configuration file, is a configuration error, never a link in the clear. QUIC is the
+/// default because Zenoh 1.10's `tls/` link reads and writes one TLS session from two tasks
+/// at once (eclipse-zenoh/zenoh#2557) and, under traffic both ways, closes links with
+/// "handshake not complete"; docs/security.md shows it.
+/// Host names are not checked against certificates: robots change addresses, and the
+/// identity that counts, the station in the common name, is checked by the CA's signature.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Tls {
+    /// The station's certificate (PEM), signed by the site's CA.
+    pub certificate: PathBuf,
+    /// Its private key (PEM).
+    pub private_key: PathBuf,
+    /// The site's CA certificate (PEM).
+    pub ca: PathBuf,
 }
 
 impl ZenohConfig {
@@ -91,11 +115,7 @@ impl ZenohConfig {
                 .map_err(|e| TransportError::Config(format!("{}: {e}", path.display())))?,
             None => zenoh::Config::default(),
         };
-        let mut set = |key: &str, value: String| {
-            config
-                .insert_json5(key, &value)
-                .map_err(|e| TransportError::Config(format!("{key} = {value}: {e}")))
-        };
+        let mut set = |key: &str, value: String| insert(&mut config, key, value);
         if let Some(mode) = self.mode {
             set("mode", json_string(mode.name()))?;
         }
@@ -108,8 +128,106 @@ impl ZenohConfig {
         if let Some(multicast) = self.multicast {
             set("scouting/multicast/enabled", multicast.to_string())?;
         }
+        if let Some(tls) = &self.tls {
+            configure_tls(&mut config, tls)?;
+        }
         Ok(config)
     }
+}
+
+/// Sets mutual TLS on both ends of every link, then refuses any endpoint that is not TLS.
+fn configure_tls(config: &mut zenoh::Config, tls: &Tls) -> Result<(), TransportError> {
+    if !cfg!(feature = "tls") {
+        return Err(TransportError::Config(
+            "this build has no TLS links (feature `tls`)".into(),
+        ));
+    }
+    let mut set = |key: &str, value: String| insert(config, key, value);
+    let path = |path: &PathBuf| json_string(&path.to_string_lossy());
+    let prefix = "transport/link/tls";
+    set(&format!("{prefix}/root_ca_certificate"), path(&tls.ca))?;
+    for side in ["listen", "connect"] {
+        set(
+            &format!("{prefix}/{side}_certificate"),
+            path(&tls.certificate),
+        )?;
+        set(
+            &format!("{prefix}/{side}_private_key"),
+            path(&tls.private_key),
+        )?;
+    }
+    set(&format!("{prefix}/enable_mtls"), "true".into())?;
+    set(&format!("{prefix}/verify_name_on_connect"), "false".into())?;
+    // Zenoh's own default listeners are plain TCP: replace them, never keep them.
+    let default_listen = zenoh::Config::default().get_json("listen/endpoints").ok();
+    if config.get_json("listen/endpoints").ok() == default_listen {
+        insert(
+            config,
+            "listen/endpoints",
+            r#"{ router: ["quic/[::]:7447"], peer: ["quic/[::]:0"] }"#.into(),
+        )?;
+    }
+    let mut all = Vec::new();
+    for key in ["listen/endpoints", "connect/endpoints"] {
+        let mut value = endpoints_json(config, key)?;
+        map_strings(&mut value, &mut |endpoint| {
+            all.push(endpoint.clone());
+            *endpoint = single_quic_stream(endpoint);
+        });
+        insert(config, key, value.to_string())?;
+    }
+    let secured = |endpoint: &&String| ["quic/", "tls/"].iter().any(|p| endpoint.starts_with(p));
+    match all.iter().find(|e| !secured(e)) {
+        Some(plain) => Err(TransportError::Config(format!(
+            "{plain}: with TLS, every endpoint must be quic/… or tls/…"
+        ))),
+        None => Ok(()),
+    }
+}
+
+/// A QUIC endpoint on one stream (`multistream=0`) unless it says otherwise: Zenoh 1.10's
+/// default, a stream per priority, loses some of the first real-time messages on a link
+/// (measured: 11 of 20 runs of `tests/links.rs` lost 1 to 8 of 15 MCMs; on one stream,
+/// none of 20). One stream shares head-of-line blocking between classes, as TCP does.
+fn single_quic_stream(endpoint: &str) -> String {
+    if !endpoint.starts_with("quic/") || endpoint.contains("multistream=") {
+        return endpoint.to_owned();
+    }
+    let (address, config) = match endpoint.split_once('#') {
+        Some((address, config)) => (address, Some(config)),
+        None => (endpoint, None),
+    };
+    let separator = if address.contains('?') { ';' } else { '?' };
+    let mut out = format!("{address}{separator}multistream=0");
+    if let Some(config) = config {
+        out.push('#');
+        out.push_str(config);
+    }
+    out
+}
+
+/// The endpoints configured under `key` (`listen/endpoints` or `connect/endpoints`): a list,
+/// or lists per mode when the file gives them so.
+fn endpoints_json(config: &zenoh::Config, key: &str) -> Result<serde_json::Value, TransportError> {
+    let json = config
+        .get_json(key)
+        .map_err(|e| TransportError::Config(format!("{key}: {e}")))?;
+    serde_json::from_str(&json).map_err(|e| TransportError::Config(format!("{key}: {e}")))
+}
+
+fn map_strings(value: &mut serde_json::Value, f: &mut impl FnMut(&mut String)) {
+    match value {
+        serde_json::Value::String(text) => f(text),
+        serde_json::Value::Array(items) => items.iter_mut().for_each(|v| map_strings(v, f)),
+        serde_json::Value::Object(map) => map.values_mut().for_each(|v| map_strings(v, f)),
+        _ => {}
+    }
+}
+
+fn insert(config: &mut zenoh::Config, key: &str, value: String) -> Result<(), TransportError> {
+    config
+        .insert_json5(key, &value)
+        .map_err(|e| TransportError::Config(format!("{key} = {value}: {e}")))
 }
 
 fn json_string(text: &str) -> String {
@@ -415,6 +533,105 @@ mod tests {
                 assert!(reason.contains("/nonexistent/coop.json5"))
             }
             other => panic!("{other:?}"),
+        }
+    }
+
+    fn tls_files() -> Tls {
+        Tls {
+            certificate: PathBuf::from("/site/station-7.crt"),
+            private_key: PathBuf::from("/site/station-7.key"),
+            ca: PathBuf::from("/site/ca.crt"),
+        }
+    }
+
+    #[cfg(feature = "tls")]
+    #[test]
+    fn tls_is_mutual_on_both_sides_and_replaces_the_plain_default_listener() {
+        let config = ZenohConfig {
+            tls: Some(tls_files()),
+            ..ZenohConfig::default()
+        }
+        .to_zenoh()
+        .expect("tls");
+        let tls = "transport/link/tls";
+        assert_eq!(get(&config, &format!("{tls}/enable_mtls")), "true");
+        assert_eq!(
+            get(&config, &format!("{tls}/root_ca_certificate")),
+            "\"/site/ca.crt\""
+        );
+        for side in ["listen", "connect"] {
+            assert_eq!(
+                get(&config, &format!("{tls}/{side}_certificate")),
+                "\"/site/station-7.crt\""
+            );
+            assert_eq!(
+                get(&config, &format!("{tls}/{side}_private_key")),
+                "\"/site/station-7.key\""
+            );
+        }
+        assert_eq!(
+            get(&config, "listen/endpoints"),
+            r#"{"router":["quic/[::]:7447?multistream=0"],"peer":["quic/[::]:0?multistream=0"]}"#
+        );
+        let given = ZenohConfig {
+            tls: Some(tls_files()),
+            ..ZenohConfig::local_peer(
+                &["tls/127.0.0.1:7449".to_owned()],
+                &[
+                    "quic/127.0.0.1:7450".to_owned(),
+                    "quic/127.0.0.1:7451?iface=lo#rel=1".to_owned(),
+                    "quic/127.0.0.1:7452?multistream=1".to_owned(),
+                ],
+            )
+        }
+        .to_zenoh()
+        .expect("tls endpoints");
+        assert_eq!(get(&given, "listen/endpoints"), "[\"tls/127.0.0.1:7449\"]");
+        assert_eq!(
+            get(&given, "connect/endpoints"),
+            "[\"quic/127.0.0.1:7450?multistream=0\",\
+             \"quic/127.0.0.1:7451?iface=lo;multistream=0#rel=1\",\
+             \"quic/127.0.0.1:7452?multistream=1\"]"
+        );
+    }
+
+    #[test]
+    fn with_tls_a_plain_endpoint_is_refused_wherever_it_comes_from() {
+        let refused = |config: ZenohConfig| match config.to_zenoh() {
+            Err(TransportError::Config(reason)) => reason,
+            other => panic!("{other:?}"),
+        };
+        let plain_connect = refused(ZenohConfig {
+            tls: Some(tls_files()),
+            ..ZenohConfig::local_peer(&[], &["tcp/127.0.0.1:7447".to_owned()])
+        });
+        let plain_listen = refused(ZenohConfig {
+            tls: Some(tls_files()),
+            ..ZenohConfig::local_peer(&["tcp/127.0.0.1:7447".to_owned()], &[])
+        });
+        if cfg!(feature = "tls") {
+            assert!(
+                plain_connect.contains("tcp/127.0.0.1:7447"),
+                "{plain_connect}"
+            );
+            assert!(
+                plain_listen.contains("must be quic/… or tls/…"),
+                "{plain_listen}"
+            );
+            let dir = std::env::temp_dir().join(format!("coop-tlscfg-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).expect("dir");
+            let file = dir.join("site.json5");
+            std::fs::write(&file, r#"{ listen: { endpoints: ["tcp/0.0.0.0:7447"] } }"#)
+                .expect("write");
+            let from_file = refused(ZenohConfig {
+                file: Some(file),
+                tls: Some(tls_files()),
+                ..ZenohConfig::default()
+            });
+            assert!(from_file.contains("tcp/0.0.0.0:7447"), "{from_file}");
+            std::fs::remove_dir_all(&dir).expect("clean up");
+        } else {
+            assert!(plain_connect.contains("feature `tls`"), "{plain_connect}");
         }
     }
 
