@@ -46,6 +46,8 @@ pub use coop_core::{Bounded, RangeError, codes, ids, keys, nalgebra, position, u
 
 pub mod receive;
 pub mod runtime;
+#[cfg(feature = "zenoh")]
+pub mod secure_options;
 
 /// End-to-end security: signed envelopes, the verifier, the roster (docs/security.md).
 pub mod security {

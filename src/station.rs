@@ -38,6 +38,8 @@ use coop_core::ids::StationId;
 use coop_core::keys::{KeyError, Scope, Selection, Site, Tiling, Topic};
 use coop_core::message::{Message, MessageType};
 use coop_core::units::Timestamp;
+#[cfg(feature = "zenoh")]
+use coop_security::certificates::Subject;
 use coop_security::{Freshness, MessageSigner, Roster, SIGNED_CONTENT_TYPE, SigningKey, Verifier};
 use coop_transport::{
     Declaration, Delivery, Handler, PresenceEvent, Publisher, QosClass, Transport, TransportError,
@@ -82,6 +84,22 @@ pub enum StationError {
     /// The roster holds another key for the station than the one it signs with.
     #[error("the roster's key of station {0} is not the public key of its signing key")]
     KeyMismatch(StationId),
+    /// A TLS file cannot be read.
+    #[error("{}: {reason}", file.display())]
+    TlsFile {
+        /// The file.
+        file: std::path::PathBuf,
+        /// Why it cannot be read.
+        reason: String,
+    },
+    /// The station's certificate is not one its peers would take from it.
+    #[error("certificate {}: {reason}", file.display())]
+    Certificate {
+        /// The station's certificate file.
+        file: std::path::PathBuf,
+        /// What is wrong with it.
+        reason: coop_security::certificates::CertificateError,
+    },
 }
 
 /// End-to-end security of a station (docs/security.md): it signs everything it publishes
@@ -333,6 +351,18 @@ impl StationBuilder {
             check_roster(security, site.as_str(), self.station_id)?;
         }
         #[cfg(feature = "zenoh")]
+        if self.transport.is_none()
+            && let Some(tls) = self.zenoh.as_ref().and_then(|config| config.tls.as_ref())
+        {
+            let subject = Subject::Station(self.station_id);
+            check_certificate(
+                tls,
+                site.as_str(),
+                Some(&subject),
+                std::time::SystemTime::now(),
+            )?;
+        }
+        #[cfg(feature = "zenoh")]
         let mut zenoh = None;
         let transport = match self.transport {
             Some(transport) => transport,
@@ -427,6 +457,35 @@ fn check_roster(security: &Security, site: &str, station: StationId) -> Result<(
         return Err(StationError::KeyMismatch(station));
     }
     Ok(())
+}
+
+/// Checks the station's TLS files before it opens a link: its certificate is `subject`'s
+/// (or any station's or router's of the site, for `None`), signed by the site's CA, valid
+/// at `now`, and its key is the certificate's. Peers would refuse a wrong file one link at
+/// a time; this refuses it at start-up, with the file and the reason.
+#[cfg(feature = "zenoh")]
+pub fn check_certificate(
+    tls: &coop_transport::zenoh::Tls,
+    site: &str,
+    subject: Option<&Subject>,
+    now: std::time::SystemTime,
+) -> Result<(), StationError> {
+    let read = |file: &std::path::Path| {
+        std::fs::read_to_string(file).map_err(|e| StationError::TlsFile {
+            file: file.to_owned(),
+            reason: e.to_string(),
+        })
+    };
+    let (certificate, key, ca) = (
+        read(&tls.certificate)?,
+        read(&tls.private_key)?,
+        read(&tls.ca)?,
+    );
+    coop_security::certificates::check_own_certificate(&certificate, &key, &ca, site, subject, now)
+        .map_err(|reason| StationError::Certificate {
+            file: tls.certificate.clone(),
+            reason,
+        })
 }
 
 /// One station on a transport. Cheap to clone; the clones are the same station.

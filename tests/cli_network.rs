@@ -309,6 +309,7 @@ fn signed_mcms_to_a_secure_spy(key: &str, roster: &str) -> (String, String) {
     let port = free_port();
     let spy_args = [
         "--secure",
+        "--no-tls",
         "--roster",
         roster,
         "--count",
@@ -319,7 +320,14 @@ fn signed_mcms_to_a_secure_spy(key: &str, roster: &str) -> (String, String) {
     let watching = spy(port, &spy_args);
     let sent = publish_mcm(
         port,
-        &["--secure", "--signing-key", key, "--roster", roster],
+        &[
+            "--secure",
+            "--no-tls",
+            "--signing-key",
+            key,
+            "--roster",
+            roster,
+        ],
     );
     assert!(sent.status.success(), "{}", text(&sent.stderr));
     let seen = watching.wait_with_output().expect("spy ends");
@@ -345,7 +353,17 @@ fn a_secure_spy_shows_signed_messages_and_refuses_unsigned_ones_with_the_reason(
     assert!(err.contains("3 messages, 0 refused"), "{err}");
     // Unsigned: refused, each with the reason, and nothing shown.
     let port = free_port();
-    let watching = spy(port, &["--secure", "--roster", &roster, "--timeout", "4"]);
+    let watching = spy(
+        port,
+        &[
+            "--secure",
+            "--no-tls",
+            "--roster",
+            &roster,
+            "--timeout",
+            "4",
+        ],
+    );
     let sent = publish_mcm(port, &[]);
     assert!(sent.status.success(), "{}", text(&sent.stderr));
     let seen = watching.wait_with_output().expect("spy ends");
@@ -365,11 +383,11 @@ fn a_command_without_its_security_files_does_not_start() {
     let port = free_port();
     let cases: [(&[&str], &str); 7] = [
         (
-            &["--secure", "--signing-key", &key],
+            &["--secure", "--no-tls", "--signing-key", &key],
             "--secure needs --roster FILE",
         ),
         (
-            &["--secure", "--roster", &roster],
+            &["--secure", "--no-tls", "--roster", &roster],
             "--secure needs --signing-key FILE",
         ),
         (
@@ -377,19 +395,47 @@ fn a_command_without_its_security_files_does_not_start() {
             "only with --secure",
         ),
         (
-            &["--secure", "--signing-key", &key, "--roster", &missing],
+            &[
+                "--secure",
+                "--no-tls",
+                "--signing-key",
+                &key,
+                "--roster",
+                &missing,
+            ],
             "missing.json",
         ),
         (
-            &["--secure", "--signing-key", &key, "--roster", &broken],
+            &[
+                "--secure",
+                "--no-tls",
+                "--signing-key",
+                &key,
+                "--roster",
+                &broken,
+            ],
             "broken.json: roster",
         ),
         (
-            &["--secure", "--signing-key", &roster, "--roster", &roster],
+            &[
+                "--secure",
+                "--no-tls",
+                "--signing-key",
+                &roster,
+                "--roster",
+                &roster,
+            ],
             "--signing-key",
         ),
         (
-            &["--secure", "--signing-key", &key, "--roster", &roster_of_3],
+            &[
+                "--secure",
+                "--no-tls",
+                "--signing-key",
+                &key,
+                "--roster",
+                &roster_of_3,
+            ],
             "station 2 is not on the roster",
         ),
     ];
@@ -400,7 +446,7 @@ fn a_command_without_its_security_files_does_not_start() {
         assert!(error.contains(expected), "{args:?}: {error}");
     }
     // A spy needs the roster too.
-    let watching = spy(port, &["--secure", "--timeout", "1"])
+    let watching = spy(port, &["--secure", "--no-tls", "--timeout", "1"])
         .wait_with_output()
         .expect("ends");
     assert!(!watching.status.success());

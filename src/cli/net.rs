@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use coop::security::{Freshness, Roster, signing_key_from_pem};
+pub(super) use coop::secure_options::Role;
+use coop::secure_options::{SecureOptions, SecureOptionsError};
 use coop::station::Security;
 use coop::transport::zenoh::{Mode, ZenohConfig};
 
@@ -30,16 +31,8 @@ pub(super) struct NetworkArgs {
     /// A Zenoh configuration file (JSON5); the options above override it.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
-    /// Sign what is sent and accept only what stations of --roster signed
-    /// (docs/security.md). Without every file it needs, the command does not start.
-    #[arg(long)]
-    secure: bool,
-    /// The station's Ed25519 signing key, PKCS#8 PEM (with --secure).
-    #[arg(long, value_name = "FILE")]
-    signing_key: Option<PathBuf>,
-    /// The site's roster of stations and their public keys, JSON (with --secure).
-    #[arg(long, value_name = "FILE")]
-    roster: Option<PathBuf>,
+    #[command(flatten)]
+    secure: SecureOptions,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -66,61 +59,17 @@ impl NetworkArgs {
             listen: self.listen.clone(),
             multicast: self.no_multicast.then_some(false),
             block_when_congested: false,
+            tls: self.secure.tls(),
         }
     }
-}
 
-/// Whether a command that joins the network signs what it sends.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Role {
-    /// It publishes: it needs a signing key.
-    Sender,
-    /// It only listens: the roster is enough.
-    Listener,
-}
-
-impl NetworkArgs {
-    /// The security the options ask for, fail-closed: `--secure` with every file its
-    /// `role` needs, readable and valid, or an error that names what is missing or wrong;
-    /// security files without `--secure` are an error too, not silently unused.
+    /// The security the options ask for, fail-closed ([`SecureOptions::security`]).
     pub(super) fn security(&self, role: Role) -> Result<Option<Security>, CliError> {
-        if !self.secure {
-            return match (&self.signing_key, &self.roster) {
-                (None, None) => Ok(None),
-                _ => Err(CliError::Usage(
-                    "--signing-key and --roster take effect only with --secure".into(),
-                )),
-            };
-        }
-        let roster_path = self
-            .roster
-            .as_ref()
-            .ok_or_else(|| CliError::Usage("--secure needs --roster FILE".into()))?;
-        let roster = Roster::from_json(&read("--roster", roster_path)?)
-            .map_err(|e| CliError::Security(format!("--roster {}: {e}", roster_path.display())))?;
-        let signing_key = match (&self.signing_key, role) {
-            (Some(path), _) => Some(signing_key_from_pem(&read("--signing-key", path)?).map_err(
-                |e| CliError::Security(format!("--signing-key {}: {e}", path.display())),
-            )?),
-            (None, Role::Listener) => None,
-            (None, Role::Sender) => {
-                return Err(CliError::Usage(
-                    "--secure needs --signing-key FILE to send".into(),
-                ));
-            }
-        };
-        Ok(Some(Security {
-            signing_key,
-            roster: roster.into(),
-            freshness: Freshness::DEFAULT,
-        }))
+        self.secure.security(role).map_err(|error| match error {
+            SecureOptionsError::Usage(usage) => CliError::Usage(usage.to_owned()),
+            other => CliError::Security(other.to_string()),
+        })
     }
-}
-
-/// A security file's text, or an error naming the option and the file.
-fn read(option: &str, path: &std::path::Path) -> Result<String, CliError> {
-    std::fs::read_to_string(path)
-        .map_err(|e| CliError::Security(format!("{option} {}: {e}", path.display())))
 }
 
 /// The runtime of the network commands: Zenoh needs a multi-threaded one.
