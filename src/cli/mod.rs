@@ -2,6 +2,8 @@
 //! input stops with a message naming the line and the field, after writing every good
 //! line before it.
 
+#[cfg(feature = "zenoh")]
+mod acl;
 mod convert;
 mod demo;
 mod hex;
@@ -47,9 +49,14 @@ enum Command {
     Spy(spy::SpyArgs),
     /// Simulate a scenario under each policy on a virtual clock and compare them.
     Sim(sim::SimArgs),
-    /// The site's keys: a station's signing key and the roster of public keys.
+    /// The site's keys: signing keys and the roster of public keys, the CA and the
+    /// stations' TLS certificates.
     #[cfg(feature = "zenoh")]
     Pki(pki::PkiArgs),
+    /// Write the Zenoh access control of a site (JSON5) from its roster: each station may
+    /// put only on its own keys.
+    #[cfg(feature = "zenoh")]
+    Acl(acl::AclArgs),
 }
 
 /// Errors that end a command.
@@ -114,6 +121,8 @@ pub(crate) fn main() -> ExitCode {
         Command::Sim(args) => sim::run_command(args, io::stdout().lock()),
         #[cfg(feature = "zenoh")]
         Command::Pki(args) => pki::run(args, io::stdout().lock()),
+        #[cfg(feature = "zenoh")]
+        Command::Acl(args) => acl::run(args, io::stdout().lock()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,12 +1,15 @@
-//! `coop pki`: the site's keys. `issue` makes a station's Ed25519 signing key and enters
-//! its public key in the site's roster (docs/security.md).
+//! `coop pki`: the site's keys (docs/security.md). `issue` makes a station's Ed25519
+//! signing key and enters its public key in the site's roster; `init` makes the site's CA
+//! and `cert` a station's or a router's TLS certificate, signed by it.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::time::SystemTime;
 
 use clap::{Args, Subcommand};
 use coop::codes::StationType;
 use coop::ids::StationId;
+use coop::security::certificates::{self, Subject, Validity};
 use coop::security::{Member, Roster, SigningKey, signing_key_to_pem};
 
 use super::CliError;
@@ -21,6 +24,52 @@ pub(super) struct PkiArgs {
 enum PkiCommand {
     /// Make a station's signing key and enter it in the roster (made if it does not exist).
     Issue(IssueArgs),
+    /// Make the site's certificate authority for mutual TLS.
+    Init(InitArgs),
+    /// Make a station's or a router's TLS certificate, signed by the site's CA.
+    Cert(CertArgs),
+}
+
+#[derive(Debug, Args)]
+struct InitArgs {
+    /// The site the CA is for (its name is in the CA's common name).
+    #[arg(long)]
+    site: String,
+    /// Where the CA certificate goes (PEM; given to every station as --ca).
+    #[arg(long, value_name = "FILE")]
+    ca_out: PathBuf,
+    /// Where the CA's private key goes (readable by its owner only; keep it off the robots).
+    #[arg(long, value_name = "FILE")]
+    ca_key_out: PathBuf,
+    /// How long the CA is valid.
+    #[arg(long, default_value_t = 3650)]
+    days: u32,
+}
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("subject").required(true).args(["station", "router"])))]
+struct CertArgs {
+    /// The station the certificate is for.
+    #[arg(long)]
+    station: Option<u32>,
+    /// The router the certificate is for (a name of letters, digits, '_', '-', '.').
+    #[arg(long)]
+    router: Option<String>,
+    /// The site's CA certificate (from `coop pki init`).
+    #[arg(long, value_name = "FILE")]
+    ca: PathBuf,
+    /// The site's CA key.
+    #[arg(long, value_name = "FILE")]
+    ca_key: PathBuf,
+    /// Where the certificate goes (PEM; the station's --cert).
+    #[arg(long, value_name = "FILE")]
+    cert_out: PathBuf,
+    /// Where its private key goes (readable by its owner only; the station's --key).
+    #[arg(long, value_name = "FILE")]
+    key_out: PathBuf,
+    /// How long the certificate is valid.
+    #[arg(long, default_value_t = 365)]
+    days: u32,
 }
 
 #[derive(Debug, Args)]
@@ -49,13 +98,90 @@ struct IssueArgs {
 pub(super) fn run(args: &PkiArgs, out: impl Write) -> Result<(), CliError> {
     match &args.command {
         PkiCommand::Issue(issue) => run_issue(issue, out),
+        PkiCommand::Init(init) => run_init(init, out),
+        PkiCommand::Cert(cert) => run_cert(cert, out),
     }
 }
 
-fn run_issue(args: &IssueArgs, mut out: impl Write) -> Result<(), CliError> {
-    let failed = |what: &str, path: &Path, error: &dyn std::fmt::Display| {
-        CliError::Security(format!("{what} {}: {error}", path.display()))
+fn failed(what: &str, path: &Path, error: &dyn std::fmt::Display) -> CliError {
+    CliError::Security(format!("{what} {}: {error}", path.display()))
+}
+
+fn run_init(args: &InitArgs, mut out: impl Write) -> Result<(), CliError> {
+    let validity = Validity::days_from(SystemTime::now(), args.days);
+    let ca = certificates::new_site_ca(&args.site, validity)
+        .map_err(|e| CliError::Usage(format!("--site: {e}")))?;
+    write_pair(
+        (&args.ca_out, "--ca-out", &ca.certificate_pem),
+        (&args.ca_key_out, "--ca-key-out", &ca.key_pem),
+    )?;
+    writeln!(
+        out,
+        "site {} CA: certificate {}, key {} ({} days)",
+        args.site,
+        args.ca_out.display(),
+        args.ca_key_out.display(),
+        args.days
+    )?;
+    Ok(())
+}
+
+fn run_cert(args: &CertArgs, mut out: impl Write) -> Result<(), CliError> {
+    let subject = match (&args.station, &args.router) {
+        (Some(station), None) => Subject::Station(StationId(*station)),
+        (None, Some(router)) => Subject::Router(router.clone()),
+        _ => return Err(CliError::Usage("--station or --router: one of them".into())),
     };
+    let read =
+        |what: &str, path: &Path| std::fs::read_to_string(path).map_err(|e| failed(what, path, &e));
+    let ca = read("--ca", &args.ca)?;
+    let ca_key = read("--ca-key", &args.ca_key)?;
+    let validity = Validity::days_from(SystemTime::now(), args.days);
+    let issued = certificates::issue(&ca, &ca_key, &subject, validity)
+        .map_err(|e| failed("--ca", &args.ca, &e))?;
+    write_pair(
+        (&args.cert_out, "--cert-out", &issued.certificate_pem),
+        (&args.key_out, "--key-out", &issued.key_pem),
+    )?;
+    let site = certificates::site_of_ca(&ca).map_err(|e| failed("--ca", &args.ca, &e))?;
+    writeln!(
+        out,
+        "{}: certificate {}, key {} ({} days)",
+        subject.common_name(&site),
+        args.cert_out.display(),
+        args.key_out.display(),
+        args.days
+    )?;
+    Ok(())
+}
+
+/// Writes a certificate and its key, neither over an existing file; the key only its owner
+/// can read. Neither is left behind alone if the other cannot be written.
+fn write_pair(
+    (certificate_path, certificate_option, certificate): (&Path, &str, &str),
+    (key_path, key_option, key): (&Path, &str, &str),
+) -> Result<(), CliError> {
+    if certificate_path.exists() {
+        return Err(failed(
+            certificate_option,
+            certificate_path,
+            &"exists: never written over",
+        ));
+    }
+    write_secret(key_path, key).map_err(|e| failed(key_option, key_path, &e))?;
+    let mut options = std::fs::OpenOptions::new();
+    options.write(true).create_new(true);
+    let written = options
+        .open(certificate_path)
+        .and_then(|mut file| file.write_all(certificate.as_bytes()));
+    if let Err(error) = written {
+        let _ = std::fs::remove_file(key_path);
+        return Err(failed(certificate_option, certificate_path, &error));
+    }
+    Ok(())
+}
+
+fn run_issue(args: &IssueArgs, mut out: impl Write) -> Result<(), CliError> {
     let station_type = StationType::from_name(&args.station_type).ok_or_else(|| {
         CliError::Usage(format!(
             "--type {}: no such station type",
