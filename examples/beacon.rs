@@ -2,7 +2,8 @@
 //! publishes CPMs of what its sensor sees — here a pallet parked at a corner and people
 //! walking across the intersection — as a Zenoh peer that robots and `coop spy` hear.
 //!
-//! `cargo run --example beacon [-- --seconds 10 --id 900 --site demo --connect ENDPOINT]`
+//! `cargo run --example beacon [-- --seconds 10 --id 900 --site demo --connect ENDPOINT]`, and
+//! with `--secure --signing-key … --roster … --cert … --key … --ca …` signed, over mutual TLS.
 //!
 //! A beacon never stops anything itself (no safety distance); the robots that receive its
 //! CPMs see the people before their own sensors can.
@@ -15,6 +16,7 @@ use coop::ids::{StationId, TrackId};
 use coop::nalgebra::{Point2, Vector2};
 use coop::position::Position;
 use coop::runtime::Runtime;
+use coop::secure_options::{Role, SecureOptions};
 use coop::services::cp::Detection;
 use coop::services::station::{Station as Core, StationConfig};
 use coop::station::Station;
@@ -36,6 +38,9 @@ struct Args {
     /// Do not look for peers by multicast (only --connect).
     #[arg(long)]
     no_multicast: bool,
+    /// --secure and its files, as every `coop` command takes them (docs/security.md).
+    #[command(flatten)]
+    secure: SecureOptions,
     /// How long to run; until Ctrl-C if not given.
     #[arg(long)]
     seconds: Option<u64>,
@@ -53,11 +58,13 @@ async fn main() -> Result<(), Error> {
     let zenoh = ZenohConfig {
         connect: args.connect,
         multicast: args.no_multicast.then_some(false),
+        tls: args.secure.tls(),
         ..ZenohConfig::default()
     };
     let network = Station::builder(&args.site, id)
         .station_type(StationType::Beacon)
         .zenoh(zenoh)
+        .security(args.secure.security(Role::Sender)?)
         .build()
         .await?;
     let core = Core::new(StationConfig::BEACON, id, StationType::Beacon)?;

@@ -2,7 +2,8 @@
 //! safety distance and raises a DENM COLLISION_RISK, waits while an operator clears the
 //! aisle, then drives on and ends the alert — a Zenoh peer that `coop spy` can watch.
 //!
-//! `cargo run --example robot [-- --id 7 --site demo --connect tcp/127.0.0.1:7447]`
+//! `cargo run --example robot [-- --id 7 --site demo --connect tcp/127.0.0.1:7447]`, and
+//! with `--secure --signing-key … --roster … --cert … --key … --ca …` signed, over mutual TLS.
 //!
 //! The robot's side is all this file holds: odometry and a lidar (simulated here) feed
 //! `coop::runtime::Runtime`, which runs the cooperative services and the network; the
@@ -18,6 +19,7 @@ use coop::message::Motion;
 use coop::nalgebra::{Point2, Vector2};
 use coop::position::Position;
 use coop::runtime::Runtime;
+use coop::secure_options::{Role, SecureOptions};
 use coop::services::cp::Detection;
 use coop::services::station::{Advice, Station as Core, StationConfig, StationEvent};
 use coop::station::Station;
@@ -40,6 +42,9 @@ struct Args {
     /// Do not look for peers by multicast (only --connect).
     #[arg(long)]
     no_multicast: bool,
+    /// --secure and its files, as every `coop` command takes them (docs/security.md).
+    #[command(flatten)]
+    secure: SecureOptions,
 }
 
 /// The aisle runs along x from 0 to 16 m; the goods lie at 8 m until the operator comes.
@@ -60,10 +65,12 @@ async fn main() -> Result<(), Error> {
     let zenoh = ZenohConfig {
         connect: args.connect,
         multicast: args.no_multicast.then_some(false),
+        tls: args.secure.tls(),
         ..ZenohConfig::default()
     };
     let network = Station::builder(&args.site, id)
         .zenoh(zenoh)
+        .security(args.secure.security(Role::Sender)?)
         .build()
         .await?;
     let core = Core::new(StationConfig::VEHICLE, id, StationType::Iav)?;
