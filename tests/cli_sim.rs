@@ -192,7 +192,7 @@ fn a_scenario_file_runs_like_a_built_in() {
 }
 
 #[test]
-fn live_runs_on_zenoh_peers_signed_and_says_so_in_the_report() {
+fn live_runs_on_zenoh_peers_signed_over_mutual_tls_and_says_so_in_the_report() {
     let out = out_dir("live");
     let output = coop_sim_into(
         &out,
@@ -218,6 +218,7 @@ fn live_runs_on_zenoh_peers_signed_and_says_so_in_the_report() {
             .expect("JSON");
     assert_eq!(report["clock"], "wall");
     assert_eq!(report["secure"], true);
+    assert_eq!(report["links"], "zenoh quic, mutual tls");
     let mcms = report["runs"][0]["messages"]["mcm"].as_u64().unwrap_or(0);
     assert!(mcms >= 2, "{report}");
     // Every MCM carries its 92 bytes of envelope and signature.

@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use coop::codec::CodecId;
 #[cfg(feature = "zenoh")]
 use coop::sim::run_live;
-use coop::sim::{RunReport, SimOptions, SimPolicy, run_watched, scenario};
+use coop::sim::{Links, RunReport, SimOptions, SimPolicy, run_watched, scenario};
 use coop::transport::memory::{Loss, Netem};
 
 use super::{CliError, codec_of};
@@ -148,6 +148,8 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         ..Netem::delay(Duration::from_millis(args.latency))
     };
     let mut runs = Vec::new();
+    // What the messages travelled on, as the runs report it (all alike).
+    let mut links = None;
     let mut pictures = Vec::new();
     // Zenoh sessions want worker threads; the virtual clock runs on this one.
     let runtime = if args.live {
@@ -200,6 +202,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
             bar.clear();
             write_line(&mut out, &report)?;
             runs.push(run_json(&report));
+            links = Some(report.links);
             if seed == args.seed {
                 pictures.push((
                     format!("{}-{}.svg", scenario.name, policy_name(&report)),
@@ -213,6 +216,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
     let report = serde_json::json!({
         "scenario": scenario.name,
         "clock": clock,
+        "links": links.map(Links::name),
         "tile_size_m": tiles,
         "secure": args.secure,
         "runs": runs,

@@ -12,7 +12,7 @@ use coop_core::services::negotiation::Status;
 use coop_core::station::{Station as Core, StationEvent};
 use coop_core::units::Timestamp;
 
-use super::SimError;
+use super::{Links, SimError};
 use crate::runtime::{Lockstep, Traffic};
 use crate::station::Security;
 
@@ -61,6 +61,9 @@ pub(super) trait Fleet {
 
     /// Messages and bytes published, per kind.
     fn traffic(&self) -> BTreeMap<MessageKind, Traffic>;
+
+    /// What the messages travel on.
+    fn links(&self) -> Links;
 
     /// Closes the stations.
     async fn close(self) -> Result<(), SimError>;
@@ -118,6 +121,10 @@ impl Fleet for Lockstep {
 
     fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {
         Lockstep::traffic(self)
+    }
+
+    fn links(&self) -> Links {
+        Links::MemoryBus
     }
 
     async fn close(self) -> Result<(), SimError> {

@@ -1,24 +1,28 @@
 //! A live fleet: every station a real Zenoh peer on 127.0.0.1 (multicast off, explicit
 //! endpoints, each peer connected to every one before it), driven by its own
-//! [`Runtime`] on the wall clock.
+//! [`Runtime`] on the wall clock. In a secure run the links are QUIC with mutual TLS.
 
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Duration;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, SystemTime};
 
 use coop_codecs::CodecId;
 use coop_core::codes::StationType;
+use coop_core::ids::StationId;
 use coop_core::keys::Selection;
 use coop_core::message::MessageKind;
 use coop_core::station::{Station as Core, StationEvent};
 use coop_core::units::Timestamp;
-use coop_transport::zenoh::ZenohConfig;
+use coop_security::certificates::{self, Issued, Subject, Validity};
+use coop_transport::zenoh::{Tls, ZenohConfig};
 use coop_transport::{Declaration, PresenceEvent};
 use tokio::sync::mpsc;
 use tokio::time::Instant;
 
-use super::SimError;
 use super::fleet::Fleet;
+use super::{Links, SimError};
 use crate::runtime::{Runtime, Traffic};
 use crate::station::{Security, Station};
 
@@ -29,6 +33,8 @@ const PATIENCE: Duration = Duration::from_secs(10);
 pub(super) struct Live {
     site: String,
     codec: CodecId,
+    /// Mutual TLS on every link, in a secure run.
+    pki: Option<LinkPki>,
     /// The loopback port each peer listens on.
     ports: Vec<u16>,
     runtimes: Vec<Runtime>,
@@ -39,15 +45,71 @@ pub(super) struct Live {
 }
 
 impl Live {
-    pub(super) fn new(site: &str, codec: CodecId) -> Self {
-        Self {
+    /// A fleet of `site`; with `secure_links`, every link is QUIC with mutual TLS.
+    pub(super) fn new(site: &str, codec: CodecId, secure_links: bool) -> Result<Self, SimError> {
+        Ok(Self {
             site: site.to_owned(),
             codec,
+            pki: secure_links.then(|| LinkPki::new(site)).transpose()?,
             ports: Vec::new(),
             runtimes: Vec::new(),
             ready: Vec::new(),
             next_step: None,
+        })
+    }
+
+    fn endpoint(&self, port: u16) -> String {
+        match self.pki {
+            Some(_) => format!("quic/127.0.0.1:{port}"),
+            None => format!("tcp/127.0.0.1:{port}"),
         }
+    }
+}
+
+/// The links' PKI of a secure live run: a CA made up for the run and a certificate for
+/// each station, as the files Zenoh reads, in a directory removed with it.
+struct LinkPki {
+    dir: PathBuf,
+    ca: Issued,
+}
+
+impl LinkPki {
+    fn new(site: &str) -> Result<Self, SimError> {
+        static RUNS: AtomicU32 = AtomicU32::new(0);
+        let run = RUNS.fetch_add(1, Ordering::Relaxed);
+        let dir = std::env::temp_dir().join(format!("coop-sim-pki-{}-{run}", std::process::id()));
+        std::fs::create_dir_all(&dir).map_err(|e| live_error("the links' PKI", e))?;
+        let validity = Validity::days_from(SystemTime::now(), 1);
+        let ca = certificates::new_site_ca(site, validity)
+            .map_err(|e| live_error("the links' CA", e))?;
+        std::fs::write(dir.join("ca.crt"), &ca.certificate_pem)
+            .map_err(|e| live_error("the links' CA", e))?;
+        Ok(Self { dir, ca })
+    }
+
+    fn tls(&self, station: StationId) -> Result<Tls, SimError> {
+        let failed = |e: &dyn std::fmt::Display| live_error("a station's certificate", e);
+        let issued = certificates::issue(
+            &self.ca.certificate_pem,
+            &self.ca.key_pem,
+            &Subject::Station(station),
+            Validity::days_from(SystemTime::now(), 1),
+        )
+        .map_err(|e| failed(&e))?;
+        let tls = Tls {
+            certificate: self.dir.join(format!("{station}.crt")),
+            private_key: self.dir.join(format!("{station}.key")),
+            ca: self.dir.join("ca.crt"),
+        };
+        std::fs::write(&tls.certificate, issued.certificate_pem).map_err(|e| failed(&e))?;
+        std::fs::write(&tls.private_key, issued.key_pem).map_err(|e| failed(&e))?;
+        Ok(tls)
+    }
+}
+
+impl Drop for LinkPki {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
     }
 }
 
@@ -55,16 +117,16 @@ fn live_error(what: &str, error: impl std::fmt::Display) -> SimError {
     SimError::Live(format!("{what}: {error}"))
 }
 
-/// A loopback port nobody listens on now.
+/// A loopback port nobody listens on now, for TCP and for UDP (QUIC).
 fn free_port() -> Result<u16, SimError> {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|listener| listener.local_addr())
-        .map(|address| address.port())
-        .map_err(|error| live_error("no free loopback port", error))
-}
-
-fn endpoint(port: u16) -> String {
-    format!("tcp/127.0.0.1:{port}")
+    loop {
+        let tcp = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|listener| listener.local_addr())
+            .map_err(|error| live_error("no free loopback port", error))?;
+        if std::net::UdpSocket::bind(tcp).is_ok() {
+            return Ok(tcp.port());
+        }
+    }
 }
 
 /// The presence key by which station `index` says it has subscribed.
@@ -80,8 +142,15 @@ impl Fleet for Live {
         security: Option<Security>,
     ) -> Result<usize, SimError> {
         let port = free_port()?;
-        let connect: Vec<String> = self.ports.iter().map(|&p| endpoint(p)).collect();
-        let config = ZenohConfig::local_peer(&[endpoint(port)], &connect);
+        let connect: Vec<String> = self.ports.iter().map(|&p| self.endpoint(p)).collect();
+        let config = ZenohConfig {
+            tls: self
+                .pki
+                .as_ref()
+                .map(|pki| pki.tls(core.id()))
+                .transpose()?,
+            ..ZenohConfig::local_peer(&[self.endpoint(port)], &connect)
+        };
         let network = Station::builder(&self.site, core.id())
             .station_type(station_type)
             .codec(self.codec)
@@ -199,6 +268,13 @@ impl Fleet for Live {
     fn traffic(&self) -> BTreeMap<MessageKind, Traffic> {
         let tallies: Vec<_> = self.runtimes.iter().map(Runtime::traffic).collect();
         Traffic::sum(&tallies)
+    }
+
+    fn links(&self) -> Links {
+        match self.pki {
+            Some(_) => Links::ZenohQuicMutualTls,
+            None => Links::ZenohTcp,
+        }
     }
 
     async fn close(self) -> Result<(), SimError> {

@@ -69,7 +69,8 @@ pub struct SimOptions {
     /// The world's time step.
     pub step: Duration,
     /// Every station signs what it sends and hears only signed messages of the site's
-    /// stations (docs/security.md), with keys made up for the run.
+    /// stations (docs/security.md), with keys made up for the run; live, its links are
+    /// also QUIC with mutual TLS, with certificates of a CA made up for the run.
     pub secure: bool,
 }
 
@@ -82,6 +83,28 @@ impl Default for SimOptions {
             codec: CodecId::Uper,
             step: Duration::from_millis(50),
             secure: false,
+        }
+    }
+}
+
+/// What the messages of a run travel on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Links {
+    /// The in-memory bus, on the virtual clock.
+    MemoryBus,
+    /// Zenoh peers over TCP on loopback.
+    ZenohTcp,
+    /// Zenoh peers over QUIC on loopback, every link with mutual TLS.
+    ZenohQuicMutualTls,
+}
+
+impl Links {
+    /// How the report names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::MemoryBus => "memory bus",
+            Self::ZenohTcp => "zenoh tcp",
+            Self::ZenohQuicMutualTls => "zenoh quic, mutual tls",
         }
     }
 }
@@ -131,6 +154,8 @@ pub struct RunReport {
     pub deliveries: u64,
     /// Whether every message was signed; `traffic`'s bytes are then the signed ones.
     pub secure: bool,
+    /// What the messages travelled on.
+    pub links: Links,
     /// Messages and encoded bytes, per kind.
     pub traffic: BTreeMap<MessageKind, Traffic>,
     /// The simulated time the run took, s.
@@ -227,7 +252,7 @@ pub async fn run_live(
     options: &SimOptions,
     watch: impl FnMut(f64),
 ) -> Result<RunReport, SimError> {
-    let fleet = live::Live::new(&scenario.name, options.codec);
+    let fleet = live::Live::new(&scenario.name, options.codec, options.secure)?;
     drive(scenario, policy, options, fleet, watch).await
 }
 
@@ -289,6 +314,7 @@ impl<'a, F: Fleet> Run<'a, F> {
         let config = station_config(scenario, policy);
         let mut report = empty_report(scenario, policy, options.seed);
         report.secure = options.secure;
+        report.links = fleet.links();
         let security = options
             .secure
             .then(|| SiteKeys::new(scenario, policy == SimPolicy::Supervisor));
@@ -572,6 +598,7 @@ fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) -> RunReport 
         messages: 0,
         deliveries: 0,
         secure: false,
+        links: Links::MemoryBus,
         traffic: BTreeMap::new(),
         elapsed_s: 0.0,
         picture: Picture {
