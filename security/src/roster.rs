@@ -7,6 +7,10 @@
 //!   "stations": [ { "id": 7, "type": "iav", "public_key": "<64 hex digits>" } ] }
 //! ```
 //!
+//! While a station's key is rotated, its entry also holds `"next_public_key"`: messages
+//! signed with either key pass, so the station can move to its new key whenever it
+//! restarts, with no gap (docs/security.md, "Key rotation").
+//!
 //! A station's signing key is a PKCS#8 PEM file (`-----BEGIN PRIVATE KEY-----`), as
 //! `openssl genpkey -algorithm ed25519` writes it.
 
@@ -32,6 +36,8 @@ pub struct Member {
 pub struct Roster {
     site: String,
     members: BTreeMap<StationId, Member>,
+    /// The keys stations are rotating to, accepted beside their current ones.
+    next_keys: BTreeMap<StationId, VerifyingKey>,
 }
 
 /// Why a roster or a key is refused.
@@ -60,6 +66,15 @@ pub enum RosterError {
     /// No station at all.
     #[error("roster: no stations")]
     Empty,
+    /// A next key for a station that is not listed.
+    #[error("roster: station {0} is not listed")]
+    NotListed(u32),
+    /// A station's next key is its current key.
+    #[error("roster: station {0}: the next key is the current key")]
+    NextIsCurrent(u32),
+    /// Promoting a station that is not rotating its key.
+    #[error("roster: station {0} has no next key")]
+    NoNextKey(u32),
     /// A signing key file that is not a PKCS#8 Ed25519 key.
     #[error("signing key: {0}")]
     SigningKey(String),
@@ -79,6 +94,8 @@ struct StationEntry {
     #[serde(rename = "type")]
     station_type: String,
     public_key: String,
+    #[serde(default)]
+    next_public_key: Option<String>,
 }
 
 impl Roster {
@@ -87,6 +104,7 @@ impl Roster {
         Self {
             site: site.to_owned(),
             members,
+            next_keys: BTreeMap::new(),
         }
     }
 
@@ -109,6 +127,10 @@ impl Roster {
                 })?;
             let key = public_key(&entry.public_key).ok_or(RosterError::PublicKey(entry.id))?;
             roster.insert(StationId(entry.id), Member { station_type, key })?;
+            if let Some(next) = &entry.next_public_key {
+                let next = public_key(next).ok_or(RosterError::PublicKey(entry.id))?;
+                roster.set_next_key(StationId(entry.id), next)?;
+            }
         }
         Ok(roster)
     }
@@ -121,19 +143,61 @@ impl Roster {
         self.replace(station, member)
     }
 
-    /// Adds `station`, or gives it a new key and type if it is listed (a key rotation);
-    /// refused if another station has the key.
+    /// Adds `station`, or gives it a new key and type if it is listed (a rotation with a
+    /// gap: the old key fails at once; it drops a next key too); refused if another station
+    /// has the key.
     pub fn replace(&mut self, station: StationId, member: Member) -> Result<(), RosterError> {
-        let owner = self
-            .members
-            .iter()
-            .find(|(id, other)| **id != station && other.key == member.key);
-        if let Some((other, _)) = owner {
-            let (a, b) = (other.0.min(station.0), other.0.max(station.0));
-            return Err(RosterError::SharedKey(a, b));
-        }
+        self.check_unshared(station, &member.key)?;
         self.members.insert(station, member);
+        self.next_keys.remove(&station);
         Ok(())
+    }
+
+    /// Starts a rotation with no gap: `station` may sign with `next` as well as with its
+    /// current key, until [`Self::promote_next_key`]. Refused if it is not listed, if
+    /// `next` is its current key, or if another station has it.
+    pub fn set_next_key(
+        &mut self,
+        station: StationId,
+        next: VerifyingKey,
+    ) -> Result<(), RosterError> {
+        let member = self
+            .members
+            .get(&station)
+            .ok_or(RosterError::NotListed(station.0))?;
+        if member.key == next {
+            return Err(RosterError::NextIsCurrent(station.0));
+        }
+        self.check_unshared(station, &next)?;
+        self.next_keys.insert(station, next);
+        Ok(())
+    }
+
+    /// Ends a rotation: the next key becomes `station`'s only key; the old one fails.
+    pub fn promote_next_key(&mut self, station: StationId) -> Result<(), RosterError> {
+        let next = self
+            .next_keys
+            .remove(&station)
+            .ok_or(RosterError::NoNextKey(station.0))?;
+        if let Some(member) = self.members.get_mut(&station) {
+            member.key = next;
+        }
+        Ok(())
+    }
+
+    /// Refuses `key` for `station` if another station holds it, as current or next key.
+    fn check_unshared(&self, station: StationId, key: &VerifyingKey) -> Result<(), RosterError> {
+        let current = self.members.iter().map(|(id, member)| (id, &member.key));
+        let owner = current
+            .chain(&self.next_keys)
+            .find(|(id, other)| **id != station && *other == key);
+        match owner {
+            Some((other, _)) => {
+                let (a, b) = (other.0.min(station.0), other.0.max(station.0));
+                Err(RosterError::SharedKey(a, b))
+            }
+            None => Ok(()),
+        }
     }
 
     /// The roster as a file's text (public keys in hex).
@@ -142,11 +206,15 @@ impl Roster {
             .members
             .iter()
             .map(|(id, member)| {
-                serde_json::json!({
+                let mut entry = serde_json::json!({
                     "id": id.0,
                     "type": member.station_type.name().map_or_else(|| member.station_type.to_string(), str::to_owned),
                     "public_key": hex(&member.key.to_bytes()),
-                })
+                });
+                if let Some(next) = self.next_keys.get(id) {
+                    entry["next_public_key"] = hex(&next.to_bytes()).into();
+                }
+                entry
             })
             .collect();
         let file = serde_json::json!({ "site": self.site, "stations": stations });
@@ -166,6 +234,18 @@ impl Roster {
     /// The key of `station`, if it is on the roster.
     pub fn key_of(&self, station: StationId) -> Option<&VerifyingKey> {
         self.members.get(&station).map(|member| &member.key)
+    }
+
+    /// The key `station` is rotating to, if it is.
+    pub fn next_key_of(&self, station: StationId) -> Option<&VerifyingKey> {
+        self.next_keys.get(&station)
+    }
+
+    /// Every key `station` may sign with: its current key, then its next one.
+    pub fn keys_of(&self, station: StationId) -> impl Iterator<Item = &VerifyingKey> {
+        self.key_of(station)
+            .into_iter()
+            .chain(self.next_key_of(station))
     }
 }
 

@@ -360,3 +360,94 @@ fn a_key_written_as_pem_reads_back_and_a_roster_takes_stations_one_key_each() {
     );
     assert_eq!(roster.members().len(), 3);
 }
+
+#[test]
+fn during_a_rotation_both_keys_pass_and_after_it_only_the_new_one() {
+    let new_key = key(StationId(70));
+    let mut roster = roster();
+    roster
+        .set_next_key(SEVEN, new_key.verifying_key())
+        .expect("a next key");
+    // The roster file keeps it.
+    assert_eq!(Roster::from_json(&roster.to_json()).as_ref(), Ok(&roster));
+    assert!(roster.to_json().contains("next_public_key"));
+    let mut receiver = Verifier::new(roster.clone(), Freshness::DEFAULT, at(0));
+    // Before its restart the station signs with its old key, after it with its new one:
+    // a new session, which the receiver takes without a gap.
+    let mut before = signer(SEVEN, at(0));
+    let mut after = MessageSigner::new(SEVEN, new_key.clone(), at(500));
+    for (signer, t) in [(&mut before, 100), (&mut after, 600)] {
+        let sealed = signer.sign(at(t), CodecId::Uper, b"cam");
+        receiver
+            .verify(at(t + 5), MessageKind::Cam, SEVEN, &sealed)
+            .expect("either key passes during the rotation");
+    }
+    // A key of neither stays refused.
+    let mut stranger = MessageSigner::new(SEVEN, key(StationId(71)), at(700));
+    let sealed = stranger.sign(at(800), CodecId::Uper, b"cam");
+    assert_eq!(
+        receiver.verify(at(805), MessageKind::Cam, SEVEN, &sealed),
+        Err(VerifyError::BadSignature(SEVEN))
+    );
+    // Promoted: the old key fails, the new one passes.
+    roster.promote_next_key(SEVEN).expect("promoted");
+    assert_eq!(roster.key_of(SEVEN), Some(&new_key.verifying_key()));
+    assert_eq!(roster.next_key_of(SEVEN), None);
+    let mut receiver = Verifier::new(roster, Freshness::DEFAULT, at(900));
+    let mut old = signer(SEVEN, at(900));
+    let sealed = old.sign(at(1000), CodecId::Uper, b"cam");
+    assert_eq!(
+        receiver.verify(at(1005), MessageKind::Cam, SEVEN, &sealed),
+        Err(VerifyError::BadSignature(SEVEN))
+    );
+    let mut new = MessageSigner::new(SEVEN, new_key, at(900));
+    let sealed = new.sign(at(1000), CodecId::Uper, b"cam");
+    assert!(
+        receiver
+            .verify(at(1005), MessageKind::Cam, SEVEN, &sealed)
+            .is_ok()
+    );
+}
+
+#[test]
+fn a_next_key_must_be_new_and_nobody_elses() {
+    let mut roster = roster();
+    let refusals = [
+        (
+            StationId(5),
+            key(StationId(50)),
+            crate::RosterError::NotListed(5),
+        ),
+        (SEVEN, key(SEVEN), crate::RosterError::NextIsCurrent(7)),
+        (SEVEN, key(NINE), crate::RosterError::SharedKey(7, 9)),
+    ];
+    for (station, next, expected) in refusals {
+        assert_eq!(
+            roster.set_next_key(station, next.verifying_key()),
+            Err(expected)
+        );
+    }
+    assert_eq!(
+        roster.promote_next_key(SEVEN),
+        Err(crate::RosterError::NoNextKey(7))
+    );
+    // Nobody else may take a key another station is rotating to.
+    roster
+        .set_next_key(SEVEN, key(StationId(70)).verifying_key())
+        .expect("a next key");
+    let taken = Member {
+        station_type: StationType::Iav,
+        key: key(StationId(70)).verifying_key(),
+    };
+    assert_eq!(
+        roster.insert(StationId(11), taken),
+        Err(crate::RosterError::SharedKey(7, 11))
+    );
+    // A rotation with a gap (replace) ends a rotation with none.
+    let replaced = Member {
+        station_type: StationType::Iav,
+        key: key(StationId(72)).verifying_key(),
+    };
+    roster.replace(SEVEN, replaced).expect("replaced");
+    assert_eq!(roster.next_key_of(SEVEN), None);
+}

@@ -14,6 +14,7 @@ use coop_core::units::Timestamp;
 use crate::envelope::{Envelope, EnvelopeError};
 use crate::replay::{Replay, ReplayWindow};
 use crate::roster::Roster;
+use ed25519_dalek::VerifyingKey;
 
 /// How old, and how far ahead of the receiver's clock, a message of one kind may be.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -219,12 +220,15 @@ impl Verifier {
         if signer != in_key {
             return Err(VerifyError::Masquerade { signer, in_key });
         }
-        let key = self
-            .roster
-            .key_of(signer)
-            .ok_or(VerifyError::UnknownSigner(signer))?;
-        key.verify_strict(envelope.signed, &envelope.signature())
-            .map_err(|_| VerifyError::BadSignature(signer))?;
+        if self.roster.key_of(signer).is_none() {
+            return Err(VerifyError::UnknownSigner(signer));
+        }
+        // Its current key, or during a rotation its next one (docs/security.md).
+        let signature = envelope.signature();
+        let signed = |key: &VerifyingKey| key.verify_strict(envelope.signed, &signature).is_ok();
+        if !self.roster.keys_of(signer).any(signed) {
+            return Err(VerifyError::BadSignature(signer));
+        }
         self.check_time(now, kind, signer, header.generated_at)?;
         let sequence = header.sequence;
         match self.heard.get_mut(&signer) {
