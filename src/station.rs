@@ -82,7 +82,9 @@ pub enum StationError {
     #[error("station {0} is not on the roster")]
     NotOnRoster(StationId),
     /// The roster holds another key for the station than the one it signs with.
-    #[error("the roster's key of station {0} is not the public key of its signing key")]
+    #[error(
+        "the roster lists neither as the key of station {0} nor as its next key the public key of its signing key"
+    )]
     KeyMismatch(StationId),
     /// A TLS file cannot be read.
     #[error("{}: {reason}", file.display())]
@@ -450,10 +452,12 @@ fn check_roster(security: &Security, site: &str, station: StationId) -> Result<(
     let Some(key) = &security.signing_key else {
         return Ok(()); // a listener signs nothing: it need not be on the roster
     };
-    let listed = roster
-        .key_of(station)
-        .ok_or(StationError::NotOnRoster(station))?;
-    if *listed != key.verifying_key() {
+    if roster.key_of(station).is_none() {
+        return Err(StationError::NotOnRoster(station));
+    }
+    // Its current key, or the one it rotates to.
+    let own = key.verifying_key();
+    if !roster.keys_of(station).any(|listed| *listed == own) {
         return Err(StationError::KeyMismatch(station));
     }
     Ok(())

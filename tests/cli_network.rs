@@ -561,3 +561,72 @@ fn pki_issue_makes_keys_openssl_reads_and_a_roster_that_lets_them_talk() {
     assert!(err.contains("3 messages, 0 refused"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_key_rotated_with_a_next_key_passes_old_and_new_until_promoted() {
+    let dir = std::env::temp_dir().join(format!("coop-rotate-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
+    let pki = |args: &[&str]| {
+        let output = Command::new(env!("CARGO_BIN_EXE_coop"))
+            .current_dir(&dir)
+            .arg("pki")
+            .args(args)
+            .output()
+            .expect("coop pki runs");
+        assert!(
+            output.status.success(),
+            "{args:?}: {}",
+            text(&output.stderr)
+        );
+    };
+    pki(&[
+        "issue",
+        "--station",
+        "2",
+        "--site",
+        "plant",
+        "--roster",
+        "roster.json",
+        "--key-out",
+        "old.pem",
+    ]);
+    pki(&[
+        "issue",
+        "--station",
+        "2",
+        "--next",
+        "--roster",
+        "roster.json",
+        "--key-out",
+        "new.pem",
+    ]);
+    let roster = arg(&dir, "roster.json");
+    // During the rotation: the station before its restart (old key) and after (new key).
+    for key in ["old.pem", "new.pem"] {
+        let (_, err) = signed_mcms_to_a_secure_spy(&arg(&dir, key), &roster);
+        assert!(err.contains("3 messages, 0 refused"), "{key}: {err}");
+    }
+    pki(&["promote", "--station", "2", "--roster", "roster.json"]);
+    let (_, err) = signed_mcms_to_a_secure_spy(&arg(&dir, "new.pem"), &roster);
+    assert!(err.contains("3 messages, 0 refused"), "{err}");
+    // The old key is out: a station holding it does not start.
+    let old = publish_mcm(
+        free_port(),
+        &[
+            "--secure",
+            "--no-tls",
+            "--signing-key",
+            &arg(&dir, "old.pem"),
+            "--roster",
+            &roster,
+        ],
+    );
+    assert!(!old.status.success());
+    assert!(
+        text(&old.stderr).contains("nor as its next key"),
+        "{}",
+        text(&old.stderr)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

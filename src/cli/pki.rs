@@ -28,6 +28,8 @@ enum PkiCommand {
     Init(InitArgs),
     /// Make a station's or a router's TLS certificate, signed by the site's CA.
     Cert(CertArgs),
+    /// End a key rotation: the station's next key becomes its only one.
+    Promote(PromoteArgs),
 }
 
 #[derive(Debug, Args)]
@@ -90,9 +92,24 @@ struct IssueArgs {
     /// over an existing file.
     #[arg(long, value_name = "FILE")]
     key_out: PathBuf,
-    /// Give a station already on the roster a new key (a rotation).
-    #[arg(long)]
+    /// Give a station already on the roster a new key at once (a rotation with a gap:
+    /// its old key fails as soon as the roster arrives).
+    #[arg(long, conflicts_with = "next")]
     replace: bool,
+    /// Give a station already on the roster the key it will move to: either key passes
+    /// until `coop pki promote` (a rotation with no gap).
+    #[arg(long)]
+    next: bool,
+}
+
+#[derive(Debug, Args)]
+struct PromoteArgs {
+    /// The station whose next key becomes its only key.
+    #[arg(long)]
+    station: u32,
+    /// The roster.
+    #[arg(long, value_name = "FILE")]
+    roster: PathBuf,
 }
 
 pub(super) fn run(args: &PkiArgs, out: impl Write) -> Result<(), CliError> {
@@ -100,7 +117,23 @@ pub(super) fn run(args: &PkiArgs, out: impl Write) -> Result<(), CliError> {
         PkiCommand::Issue(issue) => run_issue(issue, out),
         PkiCommand::Init(init) => run_init(init, out),
         PkiCommand::Cert(cert) => run_cert(cert, out),
+        PkiCommand::Promote(promote) => run_promote(promote, out),
     }
+}
+
+fn run_promote(args: &PromoteArgs, mut out: impl Write) -> Result<(), CliError> {
+    let failed = |e: &dyn std::fmt::Display| failed("--roster", &args.roster, e);
+    let text = std::fs::read_to_string(&args.roster).map_err(|e| failed(&e))?;
+    let mut roster = Roster::from_json(&text).map_err(|e| failed(&e))?;
+    let station = StationId(args.station);
+    roster.promote_next_key(station).map_err(|e| failed(&e))?;
+    write_replacing(&args.roster, &roster.to_json()).map_err(|e| failed(&e))?;
+    writeln!(
+        out,
+        "station {station}: its next key is its only key now (roster {})",
+        args.roster.display()
+    )?;
+    Ok(())
 }
 
 fn failed(what: &str, path: &Path, error: &dyn std::fmt::Display) -> CliError {
@@ -216,7 +249,9 @@ fn run_issue(args: &IssueArgs, mut out: impl Write) -> Result<(), CliError> {
         station_type,
         key: key.verifying_key(),
     };
-    let entered = if args.replace {
+    let entered = if args.next {
+        roster.set_next_key(station, member.key)
+    } else if args.replace {
         roster.replace(station, member)
     } else {
         roster.insert(station, member)
@@ -227,6 +262,15 @@ fn run_issue(args: &IssueArgs, mut out: impl Write) -> Result<(), CliError> {
     write_secret(&args.key_out, &pem).map_err(|e| failed("--key-out", &args.key_out, &e))?;
     write_replacing(&args.roster, &roster.to_json())
         .map_err(|e| failed("--roster", &args.roster, &e))?;
+    if args.next {
+        writeln!(
+            out,
+            "station {station}: next key {}, roster {} (either key passes until `coop pki promote`)",
+            args.key_out.display(),
+            args.roster.display(),
+        )?;
+        return Ok(());
+    }
     writeln!(
         out,
         "station {station} ({station_type}): key {}, roster {} (site {}, stations: {})",
