@@ -83,7 +83,7 @@ pub enum StationError {
     NotOnRoster(StationId),
     /// The roster holds another key for the station than the one it signs with.
     #[error(
-        "the roster lists neither as the key of station {0} nor as its next key the public key of its signing key"
+        "the public key of station {0}'s signing key is neither its key on the roster nor its next key"
     )]
     KeyMismatch(StationId),
     /// A TLS file cannot be read.

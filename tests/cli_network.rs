@@ -624,7 +624,7 @@ fn a_key_rotated_with_a_next_key_passes_old_and_new_until_promoted() {
     );
     assert!(!old.status.success());
     assert!(
-        text(&old.stderr).contains("nor as its next key"),
+        text(&old.stderr).contains("neither its key on the roster nor its next key"),
         "{}",
         text(&old.stderr)
     );

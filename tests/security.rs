@@ -234,7 +234,7 @@ async fn a_station_will_not_start_with_a_roster_that_would_shut_it_out() {
         (
             1,
             Some(wrong_key),
-            "is not the public key of its signing key",
+            "is neither its key on the roster nor its next key",
         ),
     ];
     for (id, security, message) in cases {
