@@ -417,3 +417,21 @@ async fn a_router_with_the_rosters_access_control_lets_each_station_put_only_on_
         transport.close().await.expect("close");
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_router_does_not_start_without_its_access_control() {
+    let pki = Pki::new("acl-broken");
+    let tls = pki.tls(&Subject::Router("main".into()), &pki.ca_file());
+    let endpoint = tls_endpoint(Link::Quic, free_port());
+    let missing = pki.dir.join("missing.json5");
+    // A policy naming a rule that does not exist: Zenoh refuses the whole configuration.
+    let mut acl = zenoh_access_control(&roster()).expect("acl");
+    acl["access_control"]["policies"][0]["rules"][0] = "no-such-rule".into();
+    let broken = pki.dir.join("broken.json5");
+    std::fs::write(&broken, acl.to_string()).expect("write");
+    for file in [missing, broken] {
+        let opened =
+            ZenohTransport::open(&router(&endpoint, tls.clone(), Some(file.clone()))).await;
+        assert!(opened.is_err(), "{} was taken", file.display());
+    }
+}
