@@ -8,7 +8,9 @@
 //!   subscriber with a wildcard (Zenoh routes such samples anew each time, which costs more
 //!   than everything coop does);
 //! - MCM → ACK_MCM round trip, back to back and at 10 Hz, against a raw ping/pong with the
-//!   same sizes and the same priority and express flag.
+//!   same sizes and the same priority and express flag;
+//! - what mutual TLS costs a link: raw throughput and round trips over QUIC with mutual TLS
+//!   (one stream, as coop configures it) against the same over plain TCP.
 //!
 //! `cargo bench --bench pubsub` (add `-- --quick` for a short run).
 
@@ -91,6 +93,47 @@ fn ack(request: RequestId, intersection: u16) -> Message {
         request_id: request,
         reason: None,
     })
+}
+
+/// Two peers joined over QUIC on loopback with mutual TLS, each with a certificate of a CA
+/// made up for the run (written to `dir`), configured as coop configures a secure station.
+async fn mutual_tls_session_pair(
+    dir: &std::path::Path,
+) -> Result<(zenoh::Session, zenoh::Session), Error> {
+    use coop::security::certificates::{self, Subject, Validity};
+    use coop::transport::zenoh::{Tls, ZenohConfig};
+    std::fs::create_dir_all(dir)?;
+    let validity = Validity::days_from(std::time::SystemTime::now(), 1);
+    let ca = certificates::new_site_ca("bench", validity)?;
+    std::fs::write(dir.join("ca.crt"), &ca.certificate_pem)?;
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let endpoint = [format!("quic/127.0.0.1:{port}")];
+    let mut sessions = Vec::new();
+    for (id, listen, connect) in [(1, &endpoint[..], &[][..]), (2, &[][..], &endpoint[..])] {
+        let issued = certificates::issue(
+            &ca.certificate_pem,
+            &ca.key_pem,
+            &Subject::Station(StationId(id)),
+            validity,
+        )?;
+        let tls = Tls {
+            certificate: dir.join(format!("{id}.crt")),
+            private_key: dir.join(format!("{id}.key")),
+            ca: dir.join("ca.crt"),
+        };
+        std::fs::write(&tls.certificate, issued.certificate_pem)?;
+        std::fs::write(&tls.private_key, issued.key_pem)?;
+        let config = ZenohConfig {
+            tls: Some(tls),
+            ..ZenohConfig::local_peer(listen, connect)
+        };
+        sessions.push(zenoh::open(config.to_zenoh()?).await?);
+    }
+    let b = sessions.pop().ok_or("two sessions")?;
+    let a = sessions.pop().ok_or("two sessions")?;
+    Ok((a, b))
 }
 
 /// Two peers joined over TCP loopback.
@@ -540,13 +583,62 @@ async fn main() -> Result<(), Error> {
         signed / unsigned
     );
 
-    // Round trips with Zenoh's default congestion control (drop), as the raw ping/pong.
-    let robot = station(&a, 1, 16, false).await?;
-    let beacon = station(&b, 2, 16, false).await?;
+    // The links: raw Zenoh over QUIC with mutual TLS against plain TCP, in rounds.
+    let pki_dir = std::env::temp_dir().join(format!("coop-bench-pki-{}", std::process::id()));
+    let (qa, qb) = mutual_tls_session_pair(&pki_dir).await?;
+    let n_links = n / 4;
     let sizes = (
         Uper.encode(&mcm(0, 10)).len(),
         Uper.encode(&ack(RequestId(0), 10)).len(),
     );
+    let (mut tcp, mut quic, mut tcp_rtt, mut quic_rtt) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for round in 0..rounds {
+        let key_round = 1000 + round;
+        tcp.push(raw_throughput(&a, &b, cam_size, n_links, key_round, None, false).await?);
+        quic.push(raw_throughput(&qa, &qb, cam_size, n_links, key_round, None, false).await?);
+        let per_round = rtt_n / rounds;
+        tcp_rtt.extend(
+            raw_round_trips(&a, &b, sizes, per_round, None, key_round)
+                .await?
+                .0,
+        );
+        quic_rtt.extend(
+            raw_round_trips(&qa, &qb, sizes, per_round, None, key_round)
+                .await?
+                .0,
+        );
+    }
+    let _ = std::fs::remove_dir_all(&pki_dir);
+    let (tcp, quic) = (median(tcp), median(quic));
+    println!(
+        "\nLinks: raw CAM throughput, {cam_size} B, {n_links} messages, median of {rounds} rounds (msg/s):"
+    );
+    println!("  tcp (no TLS)                    {tcp:>10.0}");
+    println!(
+        "  quic, mutual TLS, one stream    {quic:>10.0}   ratio {:.2}×",
+        quic / tcp
+    );
+    tcp_rtt.sort_by(f64::total_cmp);
+    quic_rtt.sort_by(f64::total_cmp);
+    let (tcp_rtt, quic_rtt) = (Rtts(tcp_rtt), Rtts(quic_rtt));
+    println!(
+        "Links: raw MCM-sized ping/pong back to back, {} samples each (µs):",
+        tcp_rtt.0.len()
+    );
+    for (name, q) in [("p50", 0.5), ("p90", 0.9), ("p99", 0.99)] {
+        println!(
+            "  {name}: tcp {:>8.1}   quic mutual TLS {:>8.1}   ratio {:.2}×",
+            tcp_rtt.quantile(q),
+            quic_rtt.quantile(q),
+            quic_rtt.quantile(q) / tcp_rtt.quantile(q)
+        );
+    }
+    drop((qa, qb));
+
+    // Round trips with Zenoh's default congestion control (drop), as the raw ping/pong.
+    let robot = station(&a, 1, 16, false).await?;
+    let beacon = station(&b, 2, 16, false).await?;
     for (label, count, interval) in [
         ("back to back", rtt_n, None),
         ("at 10 Hz", slow_n, Some(Duration::from_millis(100))),
