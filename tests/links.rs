@@ -435,3 +435,74 @@ async fn a_router_does_not_start_without_its_access_control() {
         assert!(opened.is_err(), "{} was taken", file.display());
     }
 }
+
+/// Whether `session` has a link to the peer `zid`.
+async fn linked(session: &zenoh::Session, zid: zenoh::session::ZenohId) -> bool {
+    session.info().peers_zid().await.any(|peer| peer == zid)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_secure_peer_never_links_in_the_clear_to_a_plain_peer_it_hears_of() {
+    let pki = Pki::new("plain-gossip");
+    let (secure_port, plain_port, peer_port) = (free_port(), free_port(), free_port());
+    // A router that takes secure stations on QUIC and, wrongly, plain peers on TCP.
+    let mut router_config = router(
+        &tls_endpoint(Link::Quic, secure_port),
+        pki.tls(&Subject::Router("main".into()), &pki.ca_file()),
+        None,
+    )
+    .to_zenoh()
+    .expect("config");
+    let both = format!(
+        "[\"{}\", \"tcp/127.0.0.1:{plain_port}\"]",
+        tls_endpoint(Link::Quic, secure_port)
+    );
+    router_config
+        .insert_json5("listen/endpoints", &both)
+        .expect("listen");
+    router_config
+        .insert_json5("transport/link/protocols", r#"["quic", "tcp"]"#)
+        .expect("protocols");
+    let router = zenoh::open(router_config).await.expect("the router");
+    // A plain peer, known to the router, listening in the clear.
+    let plain = ZenohTransport::open(&ZenohConfig::local_peer(
+        &[format!("tcp/127.0.0.1:{peer_port}")],
+        &[format!("tcp/127.0.0.1:{plain_port}")],
+    ))
+    .await
+    .expect("the plain peer");
+    let plain_zid = plain.session().zid();
+    // Two secure peers of the router: one as coop configures it, one allowed TCP too (the
+    // control, showing that the router's gossip does lead a peer to the plain one).
+    let secure_config = |id: u32| ZenohConfig {
+        tls: Some(pki.tls(&Subject::Station(StationId(id)), &pki.ca_file())),
+        ..ZenohConfig::local_peer(
+            &[tls_endpoint(Link::Quic, free_port())],
+            &[tls_endpoint(Link::Quic, secure_port)],
+        )
+    };
+    let secure = zenoh::open(secure_config(3).to_zenoh().expect("config"))
+        .await
+        .expect("the secure peer");
+    let mut lax_config = secure_config(4).to_zenoh().expect("config");
+    lax_config
+        .insert_json5("transport/link/protocols", r#"["quic", "tcp"]"#)
+        .expect("protocols");
+    let lax = zenoh::open(lax_config).await.expect("the lax peer");
+    within("the lax peer linking to the plain one", async {
+        while !linked(&lax, plain_zid).await {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    // By then the secure peer heard of it as well; give it as long again.
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    assert!(
+        !linked(&secure, plain_zid).await,
+        "the secure peer linked in the clear to a plain peer"
+    );
+    for session in [secure, lax, router] {
+        session.close().await.expect("close");
+    }
+    plain.close().await.expect("close");
+}

@@ -158,6 +158,9 @@ fn configure_tls(config: &mut zenoh::Config, tls: &Tls) -> Result<(), TransportE
     }
     set(&format!("{prefix}/enable_mtls"), "true".into())?;
     set(&format!("{prefix}/verify_name_on_connect"), "false".into())?;
+    // Links of these protocols only, opened or accepted: without this a peer would also
+    // connect in the clear to a plain `tcp/` locator it learns by scouting or gossip.
+    set("transport/link/protocols", r#"["quic", "tls"]"#.into())?;
     // Zenoh's own default listeners are plain TCP: replace them, never keep them.
     let default_listen = zenoh::Config::default().get_json("listen/endpoints").ok();
     if config.get_json("listen/endpoints").ok() == default_listen {
@@ -555,6 +558,10 @@ mod tests {
         .expect("tls");
         let tls = "transport/link/tls";
         assert_eq!(get(&config, &format!("{tls}/enable_mtls")), "true");
+        assert_eq!(
+            get(&config, "transport/link/protocols"),
+            r#"["quic","tls"]"#
+        );
         assert_eq!(
             get(&config, &format!("{tls}/root_ca_certificate")),
             "\"/site/ca.crt\""
