@@ -9,12 +9,11 @@
 //! security file given without `--secure` is an error too, never silently unused.
 
 use std::path::{Path, PathBuf};
-use std::time::SystemTime;
 
 use coop_security::{Freshness, Roster, signing_key_from_pem};
 use coop_transport::zenoh::Tls;
 
-use crate::station::{Security, check_certificate};
+use crate::station::Security;
 
 /// The flags.
 #[derive(Debug, Clone, Default, clap::Args)]
@@ -70,15 +69,13 @@ pub enum SecureOptionsError {
         /// What is wrong.
         reason: String,
     },
-    /// The TLS files are not a certificate of the site, its key and its CA.
-    #[error("{0}")]
-    Certificate(#[from] crate::station::StationError),
 }
 
 impl SecureOptions {
-    /// The signatures' set-up, `None` without `--secure`; every file read and checked
-    /// (a TLS certificate must be one of the roster's site, signed by `--ca`, with its key;
-    /// [`crate::station::StationBuilder::build`] checks that it is the station's own).
+    /// The signatures' set-up, `None` without `--secure`; every file read and checked.
+    /// The TLS files are checked where the link opens: by
+    /// [`crate::station::StationBuilder::build`] (the station's own certificate), or by a
+    /// program that opens a transport itself with [`crate::station::check_certificate`].
     pub fn security(&self, role: Role) -> Result<Option<Security>, SecureOptionsError> {
         let tls_files = [&self.cert, &self.key, &self.ca];
         if !self.secure {
@@ -129,9 +126,6 @@ impl SecureOptions {
                 ));
             }
         };
-        if let Some(tls) = self.tls() {
-            check_certificate(&tls, roster.site(), None, SystemTime::now())?;
-        }
         Ok(Some(Security {
             signing_key,
             roster: roster.into(),

@@ -370,6 +370,28 @@ fn a_command_with_a_missing_or_wrong_tls_file_does_not_start() {
         let output = coop(&dir, &args.iter().map(String::as_str).collect::<Vec<_>>());
         failed_with(&output, expected, &extra);
     }
+    // The spy opens its transport itself and checks its files itself.
+    let mut spy_args = vec![
+        "spy",
+        "--no-multicast",
+        "--secure",
+        "--roster",
+        "roster.json",
+    ];
+    spy_args.extend([
+        "--cert",
+        "forged.crt",
+        "--key",
+        "forged.key",
+        "--ca",
+        "ca.crt",
+    ]);
+    spy_args.extend(["--timeout", "1"]);
+    failed_with(
+        &coop(&dir, &spy_args),
+        "not signed by this CA",
+        &"a spy with a forged certificate",
+    );
     // TLS files without --secure are not silently unused.
     let output = coop(
         &dir,

@@ -11,6 +11,7 @@ use coop::codec::{Codec, Json};
 use coop::keys::Topic;
 use coop::receive::{Decoded, ReceiveError, decode_sample, decode_signed, parse_key};
 use coop::security::Verifier;
+use coop::station::check_certificate;
 use coop::transport::zenoh::ZenohTransport;
 use coop::transport::{Delivery, PresenceEvent, Transport};
 use coop::units::Timestamp;
@@ -74,12 +75,25 @@ pub(super) fn run(args: &SpyArgs) -> Result<(), CliError> {
     };
     // With --secure: only what the roster's stations signed is shown; the rest is refused
     // with the reason.
-    let verifier = args.network.security(Role::Listener)?.map(|security| {
+    let security = args.network.security(Role::Listener)?;
+    let zenoh_config = args.network.zenoh_config();
+    // The spy opens its transport itself, not through a station: it checks its TLS files
+    // itself (any certificate of the roster's site).
+    if let (Some(security), Some(tls)) = (&security, &zenoh_config.tls) {
+        check_certificate(
+            tls,
+            security.roster.site(),
+            None,
+            std::time::SystemTime::now(),
+        )
+        .map_err(|e| CliError::Security(e.to_string()))?;
+    }
+    let verifier = security.map(|security| {
         let now = Timestamp::from_duration(unix_now());
         Verifier::new(security.roster, security.freshness, now)
     });
     runtime()?.block_on(async {
-        let transport = ZenohTransport::open(&args.network.zenoh_config()).await?;
+        let transport = ZenohTransport::open(&zenoh_config).await?;
         // Bounded, so that a flood faster than the terminal costs drops (counted), not memory.
         let (sender, mut seen) = mpsc::channel(QUEUE);
         let dropped = Arc::new(AtomicU64::new(0));
