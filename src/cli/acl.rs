@@ -4,10 +4,10 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use clap::Args;
-use coop::security::Roster;
 use coop::security::acl::zenoh_access_control;
 
 use super::CliError;
+use super::pki::{failed, read_roster};
 
 #[derive(Debug, Args)]
 pub(super) struct AclArgs {
@@ -18,11 +18,8 @@ pub(super) struct AclArgs {
 
 /// Writes the configuration (JSON, which Zenoh reads as JSON5) to `out`.
 pub(super) fn run(args: &AclArgs, mut out: impl Write) -> Result<(), CliError> {
-    let failed = |error: &dyn std::fmt::Display| {
-        CliError::Security(format!("--roster {}: {error}", args.roster.display()))
-    };
-    let text = std::fs::read_to_string(&args.roster).map_err(|e| failed(&e))?;
-    let roster = Roster::from_json(&text).map_err(|e| failed(&e))?;
+    let failed = |error: &dyn std::fmt::Display| failed("--roster", &args.roster, error);
+    let roster = read_roster(&args.roster)?;
     let config = zenoh_access_control(&roster).map_err(|e| failed(&e))?;
     let text = serde_json::to_string_pretty(&config).map_err(|e| failed(&e))?;
     writeln!(out, "{text}")?;

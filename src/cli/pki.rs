@@ -123,8 +123,7 @@ pub(super) fn run(args: &PkiArgs, out: impl Write) -> Result<(), CliError> {
 
 fn run_promote(args: &PromoteArgs, mut out: impl Write) -> Result<(), CliError> {
     let failed = |e: &dyn std::fmt::Display| failed("--roster", &args.roster, e);
-    let text = std::fs::read_to_string(&args.roster).map_err(|e| failed(&e))?;
-    let mut roster = Roster::from_json(&text).map_err(|e| failed(&e))?;
+    let mut roster = read_roster(&args.roster)?;
     let station = StationId(args.station);
     roster.promote_next_key(station).map_err(|e| failed(&e))?;
     write_replacing(&args.roster, &roster.to_json()).map_err(|e| failed(&e))?;
@@ -136,7 +135,13 @@ fn run_promote(args: &PromoteArgs, mut out: impl Write) -> Result<(), CliError> 
     Ok(())
 }
 
-fn failed(what: &str, path: &Path, error: &dyn std::fmt::Display) -> CliError {
+/// The roster `--roster` names, or an error naming the file.
+pub(super) fn read_roster(path: &Path) -> Result<Roster, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| failed("--roster", path, &e))?;
+    Roster::from_json(&text).map_err(|e| failed("--roster", path, &e))
+}
+
+pub(super) fn failed(what: &str, path: &Path, error: &dyn std::fmt::Display) -> CliError {
     CliError::Security(format!("{what} {}: {error}", path.display()))
 }
 
