@@ -314,6 +314,13 @@ impl Station {
         result
     }
 
+    /// The granted vehicle is within its braking distance of the stop line: the grant can
+    /// no longer be taken back by the watchdog ([`Negotiator::commit`]).
+    pub fn commit_crossing(&mut self, now: Timestamp) {
+        self.negotiator.commit(now);
+        self.process(now);
+    }
+
     /// The vehicle entered the intersection it was granted.
     ///
     /// # Errors

@@ -9,6 +9,12 @@
 //! - under the **supervisor** policy, the intersection's supervisor (a BEACON) alone.
 //!
 //! It also waits a `listen_window` after its first REQUEST, so that contenders are heard.
+//! A grant rests on the stations that gave it. Until the vehicle is committed (it can no
+//! longer stop before the zone, [`Negotiator::commit`]), a **watchdog** takes the grant back
+//! when one of them has not been heard for `watchdog_periods` retransmit intervals: the
+//! vehicle stops at the line and waits again, and proceeds once that station's claim lapses
+//! (or it is heard again). Silence means a frozen, crashed or cut-off station, and one that
+//! is cut off will see this vehicle's claim lapse and may enter.
 //! While inside it sends CROSSING; on leaving, CLEARED (repeated). A claim that is not
 //! refreshed within the lease lapses, so a crashed holder stops blocking the others.
 //!
@@ -67,11 +73,15 @@ pub struct NegotiationConfig {
     pub end_repetitions: u32,
     /// How long a request may wait before it is given up; `None`: as long as it takes.
     pub request_timeout: Option<Duration>,
+    /// The watchdog: a grant not yet committed is taken back when a station it rests on
+    /// (the supervisor, or a contender that accepted) is silent for this many retransmit
+    /// intervals; `None`: never (a silent station then counts until its claim lapses).
+    pub watchdog_periods: Option<u32>,
 }
 
 impl NegotiationConfig {
     /// `policy` with everything conflicting, 100 ms retransmission, a 300 ms listen
-    /// window, a 1 s lease.
+    /// window, a 1 s lease, a watchdog of 3 intervals.
     pub const fn new(policy: Policy) -> Self {
         Self {
             policy,
@@ -82,7 +92,14 @@ impl NegotiationConfig {
             lease: Duration::from_millis(1000),
             end_repetitions: 3,
             request_timeout: None,
+            watchdog_periods: Some(3),
         }
+    }
+
+    /// How long a station a grant rests on may be silent, if the watchdog is on.
+    pub fn silence_limit(&self) -> Option<Duration> {
+        self.watchdog_periods
+            .map(|periods| self.retransmit_interval.saturating_mul(periods))
     }
 
     /// The conflicts of `intersection`: its own table, or `default_conflicts`.
@@ -107,6 +124,11 @@ impl NegotiationConfig {
         if self.lease <= self.retransmit_interval * 2 {
             return Err(NegotiationConfigError::Lease);
         }
+        if let (Some(periods), Some(limit)) = (self.watchdog_periods, self.silence_limit())
+            && (periods < 2 || limit >= self.lease)
+        {
+            return Err(NegotiationConfigError::Watchdog);
+        }
         Ok(())
     }
 }
@@ -126,6 +148,11 @@ pub enum NegotiationConfigError {
     /// A lease must outlast a lost refresh or two.
     #[error("negotiation: the lease must be longer than two retransmit intervals")]
     Lease,
+    /// One lost message must not trip the watchdog, and it must act before the lease.
+    #[error(
+        "negotiation: the watchdog needs at least 2 retransmit intervals, and fewer than the lease"
+    )]
+    Watchdog,
 }
 
 /// What the application asks for: to cross an intersection.
@@ -148,7 +175,8 @@ pub enum Status {
     Idle,
     /// Asking: stop before the stop line.
     Waiting,
-    /// Every accept it needs is in: it may enter.
+    /// Every accept it needs is in: it may enter (until committed, the watchdog may take
+    /// the grant back: [`NegotiationEvent::Revoked`]).
     Granted,
     /// Inside the intersection.
     Crossing,
@@ -171,6 +199,16 @@ pub enum NegotiationEvent {
         /// The request.
         request_id: RequestId,
     },
+    /// The watchdog took the grant back. Stop before the stop line; the request goes on,
+    /// and a new `Granted` follows.
+    Revoked {
+        /// The intersection.
+        intersection: IntersectionId,
+        /// The request.
+        request_id: RequestId,
+        /// Why.
+        cause: Revocation,
+    },
     /// The request was given up (by the application, or after `request_timeout`).
     Cancelled {
         /// The intersection.
@@ -185,6 +223,20 @@ pub enum NegotiationEvent {
         /// The request.
         request_id: RequestId,
     },
+}
+
+/// Why the watchdog took a grant back (only ever one not yet committed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Revocation {
+    /// A station the grant rests on (the supervisor, or a contender that accepted) was not
+    /// heard for `watchdog_periods` intervals.
+    Silent(StationId),
+    /// This station itself ran nothing for that long (a frozen process, a starved runtime):
+    /// what it knows of the others is stale. A waiting request listens again for a
+    /// `listen_window` before it may be granted.
+    Stalled,
+    /// A conflicting station says it is inside (after a partition heals, say).
+    Inside(StationId),
 }
 
 /// Why an application call is refused.
@@ -249,11 +301,18 @@ struct Own {
     request_id: RequestId,
     status: Status,
     started: Timestamp,
+    /// Since when it has listened for contenders: the start, or when this station ran
+    /// again after a stall.
+    listening_since: Timestamp,
     next_send: Timestamp,
     /// The latest answer of each station to this request.
     answers: BTreeMap<StationId, bool>,
     /// Requests this station accepted while waiting: it waits until they end.
     promises: BTreeSet<(StationId, RequestId)>,
+    /// The stations the grant rests on, from when it was given: the watchdog's charge.
+    grantors: BTreeSet<StationId>,
+    /// The vehicle can no longer stop before the zone: the grant stays.
+    committed: bool,
 }
 
 /// CLEARED or CANCELLED, still being repeated.
@@ -278,6 +337,8 @@ pub struct Negotiator {
     own: Option<Own>,
     ending: Option<Ending>,
     claims: BTreeMap<(IntersectionId, StationId), Claim>,
+    /// When each other station was last heard (any MCM or ACK_MCM), for the watchdog.
+    heard: BTreeMap<StationId, Timestamp>,
     /// As a supervisor: the requests granted, per intersection, until their claims end.
     grants: BTreeMap<(IntersectionId, StationId), RequestId>,
     outbox: VecDeque<Message>,
@@ -304,6 +365,7 @@ impl Negotiator {
             own: None,
             ending: None,
             claims: BTreeMap::new(),
+            heard: BTreeMap::new(),
             grants: BTreeMap::new(),
             outbox: VecDeque::new(),
             events: VecDeque::new(),
@@ -325,7 +387,7 @@ impl Negotiator {
         now: Timestamp,
         request: CrossingRequest,
     ) -> Result<RequestId, NegotiationError> {
-        self.now = self.now.max(now);
+        self.advance(now);
         if self.own.is_some() {
             return Err(NegotiationError::Busy);
         }
@@ -343,9 +405,12 @@ impl Negotiator {
             request_id,
             status: Status::Waiting,
             started: now,
+            listening_since: now,
             next_send: now,
             answers: BTreeMap::new(),
             promises: BTreeSet::new(),
+            grantors: BTreeSet::new(),
+            committed: false,
         });
         self.events.push_back(NegotiationEvent::Waiting {
             intersection: request.maneuver.id_intersection,
@@ -353,6 +418,18 @@ impl Negotiator {
         });
         self.handle_timeout(now);
         Ok(request_id)
+    }
+
+    /// The granted vehicle can no longer stop before the zone (it is within its braking
+    /// distance of the stop line): the watchdog no longer takes the grant back, since
+    /// stopping is no longer the safe choice. Does nothing unless granted.
+    pub fn commit(&mut self, now: Timestamp) {
+        self.advance(now);
+        if let Some(own) = &mut self.own
+            && own.status == Status::Granted
+        {
+            own.committed = true;
+        }
     }
 
     /// The vehicle entered the intersection.
@@ -400,10 +477,11 @@ impl Negotiator {
 
     /// An MCM heard at `now`: another station's claim, and an answer if it asks.
     pub fn handle_mcm(&mut self, now: Timestamp, mcm: &Mcm) {
-        self.now = self.now.max(now);
+        self.advance(now);
         if mcm.station_id == self.station_id {
             return;
         }
+        self.hear(now, mcm.station_id);
         let intersection = mcm.maneuver.id_intersection;
         let key = (intersection, mcm.station_id);
         if let Some(known) = self.claims.get(&key)
@@ -428,6 +506,17 @@ impl Negotiator {
                 heard_at: now,
             },
         );
+        if mcm.phase == ManeuverPhase::Crossing
+            && self.own.as_ref().is_some_and(|own| {
+                own.request.maneuver.id_intersection == intersection
+                    && self
+                        .config
+                        .table(intersection)
+                        .conflicts(&own.request.maneuver, &mcm.maneuver)
+            })
+        {
+            self.revoke(Revocation::Inside(mcm.station_id));
+        }
         if mcm.phase == ManeuverPhase::Request {
             self.answer(now, mcm.station_id, intersection);
         }
@@ -436,7 +525,10 @@ impl Negotiator {
 
     /// An ACK_MCM heard at `now`.
     pub fn handle_ack(&mut self, now: Timestamp, ack: &AckMcm) {
-        self.now = self.now.max(now);
+        self.advance(now);
+        if ack.station_id != self.station_id {
+            self.hear(now, ack.station_id);
+        }
         if ack.destinater.station_id != self.station_id {
             return;
         }
@@ -454,7 +546,7 @@ impl Negotiator {
 
     /// Time-driven work at `now`: retransmissions, the listen window, leases, timeouts.
     pub fn handle_timeout(&mut self, now: Timestamp) {
-        self.now = self.now.max(now);
+        self.advance(now);
         if let Some(own) = &self.own
             && own.status == Status::Waiting
             && self
@@ -464,11 +556,14 @@ impl Negotiator {
         {
             self.end(now, ManeuverPhase::Cancelled);
         }
+        self.watch(now);
         self.evaluate(now);
         self.send_due(now);
         let lease = self.config.lease;
         self.claims
             .retain(|_, claim| now.since(claim.heard_at) < lease.saturating_mul(3));
+        self.heard
+            .retain(|_, heard| now.since(*heard) < lease.saturating_mul(3));
     }
 
     /// The next message to send (MCM or ACK_MCM).
@@ -484,13 +579,14 @@ impl Negotiator {
     /// When [`handle_timeout`](Self::handle_timeout) next has work to do.
     pub fn next_wakeup(&self) -> Option<Timestamp> {
         let own = self.own.as_ref().map(|own| {
-            let listen = own.started.plus(self.config.listen_window);
+            let listen = own.listening_since.plus(self.config.listen_window);
             match own.status {
                 Status::Waiting if listen > own.next_send => own.next_send.min(listen),
                 _ => own.next_send,
             }
         });
         let ending = self.ending.map(|ending| ending.next_send);
+        let watchdog = self.watchdog_deadline();
         // A claim whose lease runs out may unblock this station's waiting request.
         let waiting = self.status() == Status::Waiting;
         let lapse = self
@@ -499,7 +595,7 @@ impl Negotiator {
             .filter(|claim| waiting && claim.is_live(self.now, self.config.lease))
             .map(|claim| claim.heard_at.plus(self.config.lease))
             .min();
-        [own, ending, lapse].into_iter().flatten().min()
+        [own, ending, watchdog, lapse].into_iter().flatten().min()
     }
 
     /// Where this station's own request is.
@@ -631,12 +727,107 @@ impl Negotiator {
         });
     }
 
+    fn hear(&mut self, now: Timestamp, station: StationId) {
+        let heard = self.heard.entry(station).or_insert(now);
+        *heard = (*heard).max(now);
+    }
+
+    /// The grantors the watchdog still watches: those whose claim is live (a contender
+    /// whose claim ended or lapsed no longer holds anything up), and the supervisor.
+    fn watched(&self, own: &Own) -> impl Iterator<Item = StationId> {
+        let intersection = own.request.maneuver.id_intersection;
+        let supervisor = self.config.supervisor(intersection);
+        let (now, lease) = (self.now, self.config.lease);
+        own.grantors.iter().copied().filter(move |&station| {
+            Some(station) == supervisor
+                || self
+                    .claims
+                    .get(&(intersection, station))
+                    .is_some_and(|claim| claim.is_live(now, lease))
+        })
+    }
+
+    /// When the watchdog must next look: the earliest time a watched grantor falls silent.
+    fn watchdog_deadline(&self) -> Option<Timestamp> {
+        let limit = self.config.silence_limit()?;
+        let own = self.own.as_ref()?;
+        if own.status != Status::Granted || own.committed {
+            return None;
+        }
+        self.watched(own)
+            .map(|station| self.heard.get(&station).map_or(self.now, |t| t.plus(limit)))
+            .min()
+    }
+
+    /// Takes an uncommitted grant back when a grantor has been silent too long.
+    fn watch(&mut self, now: Timestamp) {
+        let Some(limit) = self.config.silence_limit() else {
+            return;
+        };
+        let Some(own) = self.own.as_ref() else {
+            return;
+        };
+        if own.status != Status::Granted || own.committed {
+            return;
+        }
+        let silent = self.watched(own).find(|station| {
+            self.heard
+                .get(station)
+                .is_none_or(|heard| now.since(*heard) >= limit)
+        });
+        if let Some(silent) = silent {
+            self.revoke(Revocation::Silent(silent));
+        }
+    }
+
+    /// Takes the grant back, if there is one not committed: the vehicle waits again, and
+    /// needs a fresh accept from the station named in `cause`.
+    fn revoke(&mut self, cause: Revocation) {
+        let Some(own) = self.own.as_mut() else {
+            return;
+        };
+        if own.status != Status::Granted || own.committed {
+            return;
+        }
+        own.status = Status::Waiting;
+        if let Revocation::Silent(station) | Revocation::Inside(station) = cause {
+            own.answers.remove(&station);
+        }
+        own.grantors.clear();
+        self.events.push_back(NegotiationEvent::Revoked {
+            intersection: own.request.maneuver.id_intersection,
+            request_id: own.request_id,
+            cause,
+        });
+    }
+
+    /// Moves the clock to an input's `now`. A station with a request under way is woken at
+    /// least every retransmit interval; a longer gap than the watchdog's limit means it was
+    /// not running, and what it heard before is stale.
+    fn advance(&mut self, now: Timestamp) {
+        let stalled = self.config.silence_limit().is_some_and(|limit| {
+            self.own.is_some() && now > self.now && now.since(self.now) >= limit
+        });
+        self.now = self.now.max(now);
+        if !stalled {
+            return;
+        }
+        self.revoke(Revocation::Stalled);
+        if let Some(own) = self.own.as_mut()
+            && own.status == Status::Waiting
+        {
+            own.listening_since = now;
+        }
+    }
+
     /// Grants the own request when every condition holds (see the module docs).
     fn evaluate(&mut self, now: Timestamp) {
         let Some(own) = &self.own else {
             return;
         };
-        if own.status != Status::Waiting || now.since(own.started) < self.config.listen_window {
+        if own.status != Status::Waiting
+            || now.since(own.listening_since) < self.config.listen_window
+        {
             return;
         }
         let intersection = own.request.maneuver.id_intersection;
@@ -646,28 +837,35 @@ impl Negotiator {
                 .get(&(intersection, station))
                 .filter(|claim| claim.is_live(now, lease))
         };
-        let granted = match self.config.supervisor(intersection) {
-            Some(supervisor) => own.answers.get(&supervisor) == Some(&true),
+        // Who must have accepted: the grant rests on them.
+        let grantors: BTreeSet<StationId> = match self.config.supervisor(intersection) {
+            Some(supervisor) => [supervisor].into(),
             None => {
                 let table = self.config.table(intersection);
-                let accepted_by_all = self
-                    .claims
+                self.claims
                     .iter()
                     .filter(|((i, _), claim)| {
                         *i == intersection
                             && claim.is_live(now, lease)
                             && table.conflicts(&own.request.maneuver, &claim.maneuver)
                     })
-                    .all(|((_, station), _)| own.answers.get(station) == Some(&true));
-                // A promise holds while the request it was given to is still claimed.
-                let promised = own.promises.iter().any(|(station, request_id)| {
-                    live(*station).is_some_and(|claim| claim.request_id == *request_id)
-                });
-                accepted_by_all && !promised
+                    .map(|((_, station), _)| *station)
+                    .collect()
             }
         };
-        if granted && let Some(own) = &mut self.own {
+        let accepted_by_all = grantors
+            .iter()
+            .all(|station| own.answers.get(station) == Some(&true));
+        // A promise holds while the request it was given to is still claimed.
+        let promised = own.promises.iter().any(|(station, request_id)| {
+            live(*station).is_some_and(|claim| claim.request_id == *request_id)
+        });
+        if accepted_by_all
+            && !promised
+            && let Some(own) = &mut self.own
+        {
             own.status = Status::Granted;
+            own.grantors = grantors;
             let request_id = own.request_id;
             self.events.push_back(NegotiationEvent::Granted {
                 intersection,

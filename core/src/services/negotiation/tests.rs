@@ -27,6 +27,13 @@ fn ask(arm: u8, direction: Direction, priority: u8) -> CrossingRequest {
     }
 }
 
+/// Wakes `node` every 100 ms over `span`, as a runtime does (a longer gap is a stall).
+fn tick(node: &mut Negotiator, span: core::ops::RangeInclusive<u64>) {
+    for t in span.step_by(100) {
+        node.handle_timeout(ms(t));
+    }
+}
+
 fn negotiator(id: u32, config: &NegotiationConfig) -> Negotiator {
     let here = Position::from_metres(Point2::new(f64::from(id), 0.0)).unwrap();
     let station_type = if StationId(id) == BEACON {
@@ -48,7 +55,10 @@ struct Site {
     now: u64,
     /// When each node entered, and when it left, per crossing.
     inside: Vec<Vec<(u64, Option<u64>)>>,
+    /// Frozen: neither hears nor sends nor runs its timers (a SIGSTOP); may thaw.
     crashed: Vec<bool>,
+    /// Held before the zone: granted, it does not enter.
+    held: Vec<bool>,
     lose: fn(&Message) -> bool,
     events: Vec<Vec<NegotiationEvent>>,
 }
@@ -62,6 +72,7 @@ impl Site {
             now: 0,
             inside: vec![Vec::new(); ids.len()],
             crashed: vec![false; ids.len()],
+            held: vec![false; ids.len()],
             lose: |_| false,
             events: vec![Vec::new(); ids.len()],
         }
@@ -125,7 +136,7 @@ impl Site {
     fn drive(&mut self, node: usize) {
         let now = ms(self.now);
         match self.nodes[node].status() {
-            Status::Granted => {
+            Status::Granted if !self.held[node] => {
                 self.nodes[node].entered(now).unwrap();
                 self.inside[node].push((self.now, None));
             }
@@ -136,7 +147,7 @@ impl Site {
                     self.inside[node].last_mut().unwrap().1 = Some(self.now);
                 }
             }
-            Status::Idle | Status::Waiting => {}
+            Status::Idle | Status::Waiting | Status::Granted => {}
         }
     }
 
@@ -431,7 +442,7 @@ fn a_late_request_after_cleared_does_not_revive_the_claim() {
         other => panic!("expected the REQUEST, got {other:?}"),
     };
     second.handle_mcm(ms(5), &request);
-    first.handle_timeout(ms(300));
+    tick(&mut first, 100..=300);
     while first.poll_transmit().is_some() {}
     first.entered(ms(300)).unwrap();
     first.exited(ms(600)).unwrap();
@@ -499,7 +510,7 @@ fn the_cleared_copies_of_one_intersection_outlive_a_request_at_the_next() {
     vehicle
         .request(ms(0), ask(0, Direction::Straight, 1))
         .unwrap();
-    vehicle.handle_timeout(ms(300));
+    tick(&mut vehicle, 100..=300);
     vehicle.entered(ms(300)).unwrap();
     vehicle.exited(ms(800)).unwrap();
     let mut next = ask(0, Direction::Left, 1);
@@ -518,4 +529,186 @@ fn the_cleared_copies_of_one_intersection_outlive_a_request_at_the_next() {
         }
     }
     assert_eq!(cleared, 3, "all of intersection 1's CLEARED copies");
+}
+
+fn revocations(events: &[NegotiationEvent]) -> Vec<Revocation> {
+    events
+        .iter()
+        .filter_map(|event| match event {
+            NegotiationEvent::Revoked { cause, .. } => Some(*cause),
+            _ => None,
+        })
+        .collect()
+}
+
+/// A vehicle held at the line with the supervisor's grant; the supervisor freezes at 600 ms.
+fn supervisor_freezes(config: &NegotiationConfig, commit: bool) -> Site {
+    let mut site = Site::new(&[1, BEACON.0], config);
+    site.held[0] = true;
+    site.request(0, ask(0, Direction::Straight, 1));
+    site.run_until(600);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+    if commit {
+        site.nodes[0].commit(ms(600));
+    }
+    site.crashed[1] = true;
+    site
+}
+
+#[test]
+fn the_watchdog_takes_a_grant_back_within_three_intervals_of_supervisor_silence() {
+    let config = NegotiationConfig::new(Policy::Supervisor([(INTERSECTION, BEACON)].into()));
+    let mut site = supervisor_freezes(&config, false);
+    // Its last answer came at most 100 ms before the freeze; the limit is 300 ms.
+    site.run_until(790);
+    assert_eq!(site.nodes[0].status(), Status::Granted, "not before 200 ms");
+    site.run_until(910);
+    assert_eq!(site.nodes[0].status(), Status::Waiting, "by 310 ms");
+    assert_eq!(revocations(&site.events[0]), [Revocation::Silent(BEACON)]);
+    assert!(
+        site.nodes[0].entered(ms(910)).is_err(),
+        "the fail-safe rule holds"
+    );
+    // The supervisor thaws, still holding the grant: the vehicle is granted again.
+    site.crashed[1] = false;
+    site.run_until(1_300);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+    assert_eq!(revocations(&site.events[0]).len(), 1);
+
+    // The control: without the watchdog the grant stays through the silence.
+    let off = NegotiationConfig {
+        watchdog_periods: None,
+        ..config
+    };
+    let mut site = supervisor_freezes(&off, false);
+    site.run_until(2_000);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+    assert!(revocations(&site.events[0]).is_empty());
+}
+
+#[test]
+fn a_committed_grant_is_not_taken_back() {
+    let config = NegotiationConfig::new(Policy::Supervisor([(INTERSECTION, BEACON)].into()));
+    let mut site = supervisor_freezes(&config, true);
+    site.run_until(2_000);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+    assert!(revocations(&site.events[0]).is_empty());
+    site.nodes[0].entered(ms(2_000)).unwrap();
+}
+
+#[test]
+fn a_silent_contender_costs_the_grant_until_its_claim_lapses_then_rejoins_cleanly() {
+    let config = NegotiationConfig::default();
+    let mut site = Site::new(&[1, 2], &config);
+    site.held[0] = true;
+    let requests = [
+        ask(0, Direction::Straight, 5),
+        ask(1, Direction::Straight, 1),
+    ];
+    site.request(0, requests[0]);
+    site.request(1, requests[1]);
+    site.run_until(600);
+    assert_eq!(site.nodes[0].status(), Status::Granted, "it ranks first");
+    assert_eq!(site.nodes[1].status(), Status::Waiting);
+    site.crashed[1] = true;
+    site.run_until(910);
+    assert_eq!(site.nodes[0].status(), Status::Waiting);
+    assert_eq!(
+        revocations(&site.events[0]),
+        [Revocation::Silent(StationId(2))]
+    );
+    // Station 2's last REQUEST went out at most 100 ms before the freeze; the lease is 1 s.
+    site.run_until(1_490);
+    assert_eq!(
+        site.nodes[0].status(),
+        Status::Waiting,
+        "its claim still lives"
+    );
+    site.run_until(1_620);
+    assert_eq!(site.nodes[0].status(), Status::Granted, "its claim lapsed");
+    // Station 2 thaws: it kept its promise, and station 1 keeps the grant.
+    site.crashed[1] = false;
+    site.run_until(2_000);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+    assert_eq!(site.nodes[1].status(), Status::Waiting);
+    site.held[0] = false;
+    site.run_until(4_000);
+    let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
+    assert_eq!(order, [0, 1]);
+    site.assert_exclusive(&requests, &ConflictTable::All);
+    assert_eq!(revocations(&site.events[0]).len(), 1);
+}
+
+#[test]
+fn a_watchdog_of_one_interval_or_past_the_lease_is_refused() {
+    for periods in [0, 1, 10, 11] {
+        let config = NegotiationConfig {
+            watchdog_periods: Some(periods),
+            ..NegotiationConfig::default()
+        };
+        assert_eq!(config.validate(), Err(NegotiationConfigError::Watchdog));
+    }
+    for periods in [None, Some(2), Some(9)] {
+        let config = NegotiationConfig {
+            watchdog_periods: periods,
+            ..NegotiationConfig::default()
+        };
+        assert_eq!(config.validate(), Ok(()));
+    }
+}
+
+#[test]
+fn a_vehicle_frozen_with_a_grant_gives_it_back_when_it_thaws_and_listens_again() {
+    let config = NegotiationConfig::new(Policy::Supervisor([(INTERSECTION, BEACON)].into()));
+    let mut site = Site::new(&[1, BEACON.0], &config);
+    site.held[0] = true;
+    site.request(0, ask(0, Direction::Straight, 1));
+    site.run_until(600);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+    site.crashed[0] = true;
+    site.run_until(1_100);
+    site.crashed[0] = false;
+    site.run_until(1_110);
+    assert_eq!(
+        site.nodes[0].status(),
+        Status::Waiting,
+        "its picture is stale"
+    );
+    assert_eq!(revocations(&site.events[0]), [Revocation::Stalled]);
+    // It listens a whole window again before it may be granted.
+    site.run_until(1_390);
+    assert_eq!(site.nodes[0].status(), Status::Waiting);
+    site.run_until(1_600);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+}
+
+#[test]
+fn a_grant_given_across_a_partition_yields_to_a_conflicting_vehicle_inside() {
+    let config = NegotiationConfig::default();
+    let mut site = Site::new(&[1, 2], &config);
+    let requests = [
+        ask(0, Direction::Straight, 1),
+        ask(1, Direction::Straight, 1),
+    ];
+    site.held = vec![true, true];
+    site.lose = |_| true; // a partition: each is granted alone (case 2 of the guarantee)
+    site.request(0, requests[0]);
+    site.request(1, requests[1]);
+    site.run_until(500);
+    assert!(site.nodes.iter().all(|n| n.status() == Status::Granted));
+    site.held[0] = false;
+    site.run_until(520);
+    assert_eq!(site.nodes[0].status(), Status::Crossing);
+    site.lose = |_| false; // healed
+    site.run_until(700);
+    assert_eq!(site.nodes[1].status(), Status::Waiting);
+    assert_eq!(
+        revocations(&site.events[1]),
+        [Revocation::Inside(StationId(1))]
+    );
+    site.held[1] = false;
+    site.run_until(3_000);
+    let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
+    assert_eq!(order, [0, 1]);
+    site.assert_exclusive(&requests, &ConflictTable::All);
 }
