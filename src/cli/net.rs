@@ -31,6 +31,10 @@ pub(super) struct NetworkArgs {
     /// A Zenoh configuration file (JSON5); the options above override it.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
+    /// Close a link silent this long, ms (Zenoh's lease; its default is 10000). Robots:
+    /// 1000 to 2000 (docs/keys.md, "Presence").
+    #[arg(long, value_name = "MS")]
+    link_lease: Option<u64>,
     #[command(flatten)]
     secure: SecureOptions,
 }
@@ -60,6 +64,7 @@ impl NetworkArgs {
             multicast: self.no_multicast.then_some(false),
             block_when_congested: false,
             tls: self.secure.tls(),
+            link_lease: self.link_lease.map(std::time::Duration::from_millis),
         }
     }
 

@@ -72,6 +72,11 @@ pub struct ZenohConfig {
     pub block_when_congested: bool,
     /// Mutual TLS on every link (feature `tls`): see [`Tls`].
     pub tls: Option<Tls>,
+    /// How long a link may stay silent before Zenoh closes it (`transport/link/tx/lease`,
+    /// Zenoh's default 10 s), with four keep-alives per lease. A shorter lease makes a
+    /// frozen or cut-off peer's presence token go sooner (docs/keys.md, "Presence"); the
+    /// negotiation's own watchdog acts sooner still, whatever this is.
+    pub link_lease: Option<Duration>,
 }
 
 /// Mutual TLS: the station's certificate and key, and the site's CA that every peer's
@@ -127,6 +132,16 @@ impl ZenohConfig {
         }
         if let Some(multicast) = self.multicast {
             set("scouting/multicast/enabled", multicast.to_string())?;
+        }
+        if let Some(lease) = self.link_lease {
+            let millis = u64::try_from(lease.as_millis()).unwrap_or(u64::MAX);
+            if millis < 100 {
+                return Err(TransportError::Config(format!(
+                    "a link lease of {millis} ms: at least 100 ms, or links drop under load"
+                )));
+            }
+            set("transport/link/tx/lease", millis.to_string())?;
+            set("transport/link/tx/keep_alive", "4".into())?;
         }
         if let Some(tls) = &self.tls {
             configure_tls(&mut config, tls)?;
