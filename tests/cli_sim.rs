@@ -160,11 +160,11 @@ fn bad_arguments_are_refused_clearly() {
         ),
         (
             &["crossroads", "--live", "--loss", "0.1"][..],
-            "--loss and --latency are for the emulated one",
+            "are for the emulated one",
         ),
         (
             &["crossroads", "--live", "--latency", "20"][..],
-            "--loss and --latency are for the emulated one",
+            "are for the emulated one",
         ),
     ] {
         let output = coop_sim(args);
@@ -225,4 +225,56 @@ fn live_runs_on_zenoh_peers_signed_over_mutual_tls_and_says_so_in_the_report() {
     let bytes = report["runs"][0]["bytes"]["mcm"].as_u64().unwrap_or(0);
     assert!(bytes >= mcms * (92 + 20), "{report}");
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn faults_are_asked_for_on_the_command_line_and_recorded_in_the_report() {
+    let out = out_dir("faults");
+    let output = coop_sim_into(
+        &out,
+        &[
+            "crossroads",
+            "--policy",
+            "priority",
+            "--loss",
+            "0.3",
+            "--burst",
+            "5",
+            "--latency",
+            "200",
+            "--partition",
+            "1:2-6.5",
+        ],
+    );
+    assert!(output.status.success(), "{output:?}");
+    let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
+    let report: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    let network = &report["network"];
+    assert_eq!(network["loss"], 0.3);
+    assert_eq!(network["burst"], 5.0);
+    assert_eq!(network["latency_ms"], 200);
+    assert_eq!(network["partition"]["robot"], 1);
+    assert_eq!(network["partition"]["until_s"], 6.5);
+    let run = &report["runs"][0];
+    assert_eq!(run["collisions"], 0, "{run}");
+    assert!(run["grants_revoked"].is_u64() && run["held_at_occupied_zone"].is_u64());
+    let _ = std::fs::remove_dir_all(&out);
+
+    for (args, message) in [
+        (&["--partition", "1:5"][..], "expected ROBOT:FROM-UNTIL"),
+        (&["--partition", "x:1-2"], "expected ROBOT:FROM-UNTIL"),
+        (&["--partition", "1:6-2"], "must end after it starts"),
+        (&["--partition", "9:1-2"], "there is no robot 9"),
+        (&["--burst", "5"], "needs a --loss"),
+        (
+            &["--loss", "0.3", "--burst", "0.5"],
+            "a burst is 1 message or more",
+        ),
+        (&["--live", "--partition", "0:1-2"], "for the emulated one"),
+    ] {
+        let output = coop_sim(&[&["crossroads", "--policy", "priority"][..], args].concat());
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{args:?} was accepted");
+        assert!(stderr.contains(message), "{args:?}: {stderr}");
+    }
 }

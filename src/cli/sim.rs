@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use coop::codec::CodecId;
 #[cfg(feature = "zenoh")]
 use coop::sim::run_live;
-use coop::sim::{Links, RunReport, SimOptions, SimPolicy, run_watched, scenario};
+use coop::sim::{Links, Partition, RunReport, SimOptions, SimPolicy, run_watched, scenario};
 use coop::transport::memory::{Loss, Netem};
 
 use super::{CliError, codec_of};
@@ -46,9 +46,17 @@ pub(super) struct SimArgs {
     /// Who decides at intersections; `all` compares the baseline and every policy.
     #[arg(long, value_enum, default_value = "all")]
     policy: PolicyArg,
-    /// The probability that a message is lost on a link, 0 to 1.
+    /// The probability that a message is lost on a link, 0 to 1 (with --burst, the mean).
     #[arg(long, default_value_t = 0.0)]
     loss: f64,
+    /// Losses come in bursts of this many messages on average (the Gilbert–Elliott chain,
+    /// per link), at the mean rate --loss.
+    #[arg(long)]
+    burst: Option<f64>,
+    /// Cut one robot off from every other station: ROBOT:FROM-UNTIL, the robot counted
+    /// from 0 and the times in simulated seconds (e.g. 0:20-40).
+    #[arg(long, value_parser = parse_partition)]
+    partition: Option<Partition>,
     /// One-way latency of every link, ms.
     #[arg(long, default_value_t = DEFAULT_LATENCY)]
     latency: u64,
@@ -133,18 +141,18 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         }
         None => {}
     }
-    if args.live && (args.loss > 0.0 || args.latency != DEFAULT_LATENCY) {
+    let emulated = args.loss > 0.0
+        || args.latency != DEFAULT_LATENCY
+        || args.burst.is_some()
+        || args.partition.is_some();
+    if args.live && emulated {
         return Err(CliError::Sim(
-            "--live runs on the real loopback network: --loss and --latency are for the emulated one"
+            "--live runs on the real loopback network: --loss, --burst, --latency and --partition are for the emulated one"
                 .to_owned(),
         ));
     }
     let netem = Netem {
-        loss: if args.loss > 0.0 {
-            Loss::Random(args.loss)
-        } else {
-            Loss::None
-        },
+        loss: loss_model(args.loss, args.burst)?,
         ..Netem::delay(Duration::from_millis(args.latency))
     };
     let mut runs = Vec::new();
@@ -184,6 +192,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
                 duration: Duration::from_secs(args.duration),
                 codec: args.codec,
                 secure: args.secure,
+                partition: args.partition,
                 ..SimOptions::default()
             };
             let label = format!(
@@ -219,6 +228,7 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         "links": links.map(Links::name),
         "tile_size_m": tiles,
         "secure": args.secure,
+        "network": (!args.live).then(|| network_json(args)),
         "runs": runs,
     });
     std::fs::create_dir_all(&args.out)?;
@@ -235,6 +245,65 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
         pictures.len()
     )?;
     Ok(())
+}
+
+/// Independent losses at `rate`, or bursts of `burst` messages on average at that mean
+/// rate: a Gilbert–Elliott chain that loses everything in its bad state, leaves it with
+/// probability r = 1 / burst, and enters it with p = rate·r / (1 − rate).
+fn loss_model(rate: f64, burst: Option<f64>) -> Result<Loss, CliError> {
+    match burst {
+        None if rate > 0.0 => Ok(Loss::Random(rate)),
+        None => Ok(Loss::None),
+        Some(burst) if burst >= 1.0 && rate > 0.0 && rate < 1.0 => {
+            let bad_to_good = 1.0 / burst;
+            Ok(Loss::GilbertElliott {
+                good_to_bad: rate * bad_to_good / (1.0 - rate),
+                bad_to_good,
+                loss_good: 0.0,
+                loss_bad: 1.0,
+            })
+        }
+        Some(burst) => Err(CliError::Sim(format!(
+            "--burst {burst}: a burst is 1 message or more, and needs a --loss between 0 and 1 (exclusive)"
+        ))),
+    }
+}
+
+fn parse_partition(text: &str) -> Result<Partition, String> {
+    let bad = || format!("{text:?}: expected ROBOT:FROM-UNTIL, e.g. 0:20-40 (seconds)");
+    let (robot, span) = text.split_once(':').ok_or_else(bad)?;
+    let (from, until) = span.split_once('-').ok_or_else(bad)?;
+    let seconds = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .map(Duration::from_secs_f64)
+            .ok_or_else(bad)
+    };
+    let (from, until) = (seconds(from)?, seconds(until)?);
+    if from >= until {
+        return Err(format!("{text:?}: the cut must end after it starts"));
+    }
+    Ok(Partition {
+        robot: robot.trim().parse().map_err(|_| bad())?,
+        from,
+        until,
+    })
+}
+
+/// The emulated network of the runs, for `report.json`.
+fn network_json(args: &SimArgs) -> serde_json::Value {
+    serde_json::json!({
+        "loss": args.loss,
+        "burst": args.burst,
+        "latency_ms": args.latency,
+        "partition": args.partition.map(|p| serde_json::json!({
+            "robot": p.robot,
+            "from_s": p.from.as_secs_f64(),
+            "until_s": p.until.as_secs_f64(),
+        })),
+    })
 }
 
 /// One entry of `report.json`'s `runs`.
@@ -268,6 +337,8 @@ fn run_json(report: &RunReport) -> serde_json::Value {
         "turned_back": report.turned_back,
         "tasks_skipped": report.tasks_skipped,
         "grants_returned": report.grants_returned,
+        "grants_revoked": report.grants_revoked,
+        "held_at_occupied_zone": report.held_at_occupied_zone,
         "urgent_requests": report.urgent_requests,
         "messages": per_kind(|t| t.messages),
         "deliveries": report.deliveries,

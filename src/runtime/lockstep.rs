@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use coop_core::message::{Message, MessageKind};
 use coop_core::station::{Station as Core, StationEvent};
 use coop_core::units::Timestamp;
-use coop_transport::memory::MemoryBus;
+use coop_transport::memory::{EndpointId, MemoryBus};
 
 use super::{RuntimeError, Traffic};
 use crate::station::{Listener, Security, Station};
@@ -28,6 +28,8 @@ type Inbox = Arc<Mutex<VecDeque<Message>>>;
 struct Member {
     core: Core,
     network: Station,
+    /// Its endpoint on the bus, for partitions.
+    endpoint: EndpointId,
     inbox: Inbox,
     /// The subscriptions that fill `inbox`, one per selection.
     listening: Vec<(Selection, Listener)>,
@@ -133,12 +135,14 @@ impl Lockstep {
         security: Option<Security>,
     ) -> Result<usize, RuntimeError> {
         let wakeup = core.next_wakeup();
+        let transport = self.bus.endpoint();
+        let endpoint = transport.id();
         let network = Station::builder(&self.site, core.id())
             .station_type(station_type)
             .codec(self.codec)
             .tiling(self.tiling)
             .security(security)
-            .transport(std::sync::Arc::new(self.bus.endpoint()))
+            .transport(std::sync::Arc::new(transport))
             .build()
             .await
             .map_err(RuntimeError::Station)?;
@@ -147,6 +151,7 @@ impl Lockstep {
         self.members.push(Member {
             core,
             network,
+            endpoint,
             inbox,
             listening,
             wakeup,
@@ -155,6 +160,18 @@ impl Lockstep {
             traffic: BTreeMap::new(),
         });
         Ok(self.members.len() - 1)
+    }
+
+    /// Cuts station `index` off from every other (a partition of the bus), or, with
+    /// `None`, joins everyone again.
+    ///
+    /// # Panics
+    /// If there is no station `index`.
+    pub fn isolate(&self, index: Option<usize>) {
+        match index {
+            Some(index) => self.bus.partition(&[&[self.members[index].endpoint]]),
+            None => self.bus.heal(),
+        }
     }
 
     /// Station `index` hears, from now on, what `selections` cover (in place of what it

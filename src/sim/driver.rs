@@ -8,7 +8,7 @@ use coop_core::codes::{CauseCode, ObjectClass, SubCauseCode};
 use coop_core::ids::{IntersectionId, TaskPriority, TrackId, Urgency};
 use coop_core::services::cp::Detection;
 use coop_core::services::den::{EventChange, EventReport};
-use coop_core::services::negotiation::{CrossingRequest, Status};
+use coop_core::services::negotiation::{CrossingRequest, NegotiationEvent, Status};
 use coop_core::station::{Advice, StationEvent};
 use coop_core::units::{Distance, Eta, InformationQuality, ValidityDuration};
 use coop_sim::map::{LaneId, Map, NodeId, Route};
@@ -86,10 +86,23 @@ pub(super) struct Driver {
     urgency: u8,
     /// How long it has waited at the line since it last asked, s.
     waited: f64,
+    /// It told its station it can no longer stop before the zone ahead.
+    committed: bool,
 }
 
 /// How long a robot waits at its stop line before it asks again, more urgently, s.
 const URGENCY_STEP: f64 = 5.0;
+
+/// How far outside a conflict zone a robot driving towards it counts as racing into it, m:
+/// less than the stop line's 0.3 m, so that one coming to wait at its line does not count.
+const RACE_DISTANCE: f64 = 0.2;
+
+/// How fast a granted robot may drive in the last `APPROACH_DISTANCE` before its zone, m/s.
+const APPROACH_SPEED: f64 = 1.0;
+const APPROACH_DISTANCE: f64 = 3.0;
+
+/// A robot whose centre cannot stop this far before its conflict zone is committed, m.
+const ZONE_MARGIN: f64 = 0.05;
 
 /// How long a robot keeps a grant it cannot use before it gives it back, s.
 const GRANT_PATIENCE: f64 = 1.0;
@@ -114,6 +127,7 @@ impl Driver {
             blocked_grant: 0.0,
             urgency: 0,
             waited: 0.0,
+            committed: false,
         }
     }
 
@@ -132,10 +146,16 @@ impl Driver {
         ahead
     }
 
-    /// Takes in what its station told it since the last step.
-    pub(super) fn listen(&mut self, map: &Map, events: Vec<StationEvent>) {
+    /// Takes in what its station told it since the last step; returns how many grants the
+    /// watchdog took back.
+    pub(super) fn listen(&mut self, map: &Map, events: Vec<StationEvent>) -> u64 {
+        let mut revoked = 0;
         for event in events {
+            if let StationEvent::Negotiation(negotiation) = &event {
+                tracing::trace!(station = self.station, ?negotiation);
+            }
             match event {
+                StationEvent::Negotiation(NegotiationEvent::Revoked { .. }) => revoked += 1,
                 StationEvent::Advice(advice) => self.advice = advice,
                 StationEvent::Alert(alert)
                     if alert.denm.situation_container.cause_code == CauseCode::Obstacle
@@ -152,6 +172,7 @@ impl Driver {
                 _ => {}
             }
         }
+        revoked
     }
 
     fn block(&mut self, lane: LaneId) {
@@ -333,7 +354,7 @@ impl Driver {
         priority: u8,
         step: &mut Step<'_, impl Fleet>,
     ) -> Command {
-        let mut command = self.cross(robot, priority, step);
+        let mut command = self.cross(robot, seen, priority, step);
         // Crossing over to the other lane (turning round), slowly, so that it can stop
         // short of that lane for as long as it has not reached it: it goes on only while
         // no robot is near where it joins the lane, nor coming up the lane.
@@ -378,7 +399,13 @@ impl Driver {
         command
     }
 
-    fn cross(&mut self, robot: &Robot, priority: u8, step: &mut Step<'_, impl Fleet>) -> Command {
+    fn cross(
+        &mut self,
+        robot: &Robot,
+        seen: &[Detection],
+        priority: u8,
+        step: &mut Step<'_, impl Fleet>,
+    ) -> Command {
         let (policy, dt, fleet) = (step.policy, step.dt, &mut *step.fleet);
         let along = robot.motion.along;
         let Some(&crossing) = robot.path.crossings().get(self.crossing) else {
@@ -472,9 +499,69 @@ impl Driver {
             }
         }
         let status = fleet.crossing_status(self.station);
+        // Committed once per grant (a grant given back and given again commits again).
+        self.committed &= status == Status::Granted;
+        // The last defence when loss hid a contender from the negotiation (case 2 of the
+        // guarantee, docs/protocol.md): while it can still stop before the zone, a grant does
+        // not take a robot into a zone its lidar sees another robot in, nor race one it
+        // sees driving into the zone; of two that race, the higher track id gives way.
+        let occupied = || {
+            let here = robot.path.pose(along).0;
+            let Some(zone) = step
+                .map
+                .intersections()
+                .iter()
+                .find(|i| i.id == crossing.maneuver.id_intersection)
+            else {
+                return false;
+            };
+            let centre = step.map.waypoint(zone.node);
+            seen.iter()
+                .filter(|d| d.class == ObjectClass::Iav)
+                .any(|d| {
+                    let at = here + d.offset - centre;
+                    let inside = at.x.abs() <= zone.radius && at.y.abs() <= zone.radius;
+                    let reach = zone.radius + RACE_DISTANCE;
+                    let heading = nalgebra::Vector2::new(d.yaw.cos(), d.yaw.sin());
+                    let racing = at.x.abs() <= reach
+                        && at.y.abs() <= reach
+                        && d.speed > STILL
+                        && heading.dot(&-at) > 0.0
+                        && d.track_id < robot.track_id;
+                    inside || racing
+                })
+        };
+        if status == Status::Granted && !self.committed && occupied() {
+            step.report.held_at_occupied_zone += 1;
+            return Command {
+                hold_at: Some(crossing.stop_line),
+                speed_cap: None,
+            };
+        }
+        // Past the point where it could still stop before the zone, the grant is kept: the
+        // watchdog may take it back only before (docs/protocol.md, "Watchdog").
+        let next_speed = robot.motion.speed + robot.limits.max_accel * dt;
+        let reach = robot.limits.stopping_distance(next_speed) + next_speed * dt;
+        if status == Status::Granted
+            && !self.committed
+            && along + reach >= crossing.zone_start - ZONE_MARGIN
+        {
+            fleet.input(self.station, |core, now| core.commit_crossing(now));
+            self.committed = true;
+        }
+        if status == Status::Granted && crossing.zone_start - along < APPROACH_DISTANCE {
+            // Slow enough near the zone to commit only once its lidar covers the other
+            // approaches: what lets the check above see a robot racing in.
+            return Command {
+                hold_at: None,
+                speed_cap: Some(APPROACH_SPEED),
+            };
+        }
         if matches!(status, Status::Granted | Status::Crossing) {
             return Command::default();
         }
+        // Past the line (a grant taken back late), this brakes as hard as it can: the body
+        // already reaches into the zone, so it must not roll on to the zone's edge.
         Command {
             hold_at: Some(crossing.stop_line),
             speed_cap: None,

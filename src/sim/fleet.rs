@@ -47,6 +47,12 @@ pub(super) trait Fleet {
     /// narrow what a station hears; elsewhere it hears the whole site.
     fn listen_to(&mut self, station: usize, selections: &[Selection]) -> Result<(), SimError>;
 
+    /// Cuts station `station` off from every other, or with `None` joins all again.
+    ///
+    /// # Errors
+    /// [`SimError::LivePartition`] where the fleet's network cannot be cut.
+    fn isolate(&mut self, station: Option<usize>) -> Result<(), SimError>;
+
     /// The events station `station` has had since the last call.
     fn take_events(&mut self, station: usize) -> Vec<StationEvent>;
 
@@ -97,6 +103,11 @@ impl Fleet for Lockstep {
 
     fn listen_to(&mut self, station: usize, selections: &[Selection]) -> Result<(), SimError> {
         Ok(Lockstep::listen_to(self, station, selections)?)
+    }
+
+    fn isolate(&mut self, station: Option<usize>) -> Result<(), SimError> {
+        Lockstep::isolate(self, station);
+        Ok(())
     }
 
     fn take_events(&mut self, station: usize) -> Vec<StationEvent> {

@@ -233,6 +233,10 @@ impl Fleet for Live {
         Ok(())
     }
 
+    fn isolate(&mut self, _: Option<usize>) -> Result<(), SimError> {
+        Err(SimError::LivePartition)
+    }
+
     fn take_events(&mut self, station: usize) -> Vec<StationEvent> {
         let runtime = &mut self.runtimes[station];
         std::iter::from_fn(|| runtime.try_event()).collect()

@@ -72,6 +72,20 @@ pub struct SimOptions {
     /// stations (docs/security.md), with keys made up for the run; live, its links are
     /// also QUIC with mutual TLS, with certificates of a CA made up for the run.
     pub secure: bool,
+    /// One robot cut off from every other station for a while.
+    pub partition: Option<Partition>,
+}
+
+/// A robot cut off from every other station (robots and beacons) from `from` to `until`
+/// into the run: what it sends reaches nobody, and it hears nobody.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Partition {
+    /// The robot, counted from 0 in the scenario's order.
+    pub robot: usize,
+    /// When the cut starts.
+    pub from: Duration,
+    /// When it heals.
+    pub until: Duration,
 }
 
 impl Default for SimOptions {
@@ -83,6 +97,7 @@ impl Default for SimOptions {
             codec: CodecId::Uper,
             step: Duration::from_millis(50),
             secure: false,
+            partition: None,
         }
     }
 }
@@ -147,6 +162,12 @@ pub struct RunReport {
     pub grants_returned: u64,
     /// Requests made again, more urgently, after 5 s of waiting at a stop line.
     pub urgent_requests: u64,
+    /// Grants the watchdog took back before the robot was committed (a station the grant
+    /// rested on fell silent, this one stalled, or a conflicting robot was inside).
+    pub grants_revoked: u64,
+    /// Steps a granted robot held at its stop line because its lidar saw another robot in
+    /// the conflict zone.
+    pub held_at_occupied_zone: u64,
     /// Messages published, over all kinds.
     pub messages: u64,
     /// Message copies handed to stations that subscribed to them (what the stations had
@@ -188,6 +209,17 @@ pub enum SimError {
     /// The Zenoh peers of a live run.
     #[error("live run: {0}")]
     Live(String),
+    /// A partition asked of a live run, whose network is the machine's loopback.
+    #[error("a live run cannot cut one robot off: its network is the machine's loopback")]
+    LivePartition,
+    /// A partition of a robot the scenario does not have.
+    #[error("partition: there is no robot {robot} (the scenario has {robots})")]
+    PartitionRobot {
+        /// The robot asked for.
+        robot: usize,
+        /// How many the scenario has.
+        robots: usize,
+    },
     /// A robot's goal cannot be reached.
     #[error("robot {robot}: {source}")]
     Unreachable {
@@ -269,7 +301,29 @@ async fn drive(
     run.start = run.fleet.now();
     let total = options.duration.as_secs_f64().max(f64::MIN_POSITIVE);
     let mut second = 0;
+    // The station of the robot to cut off, and whether it is cut off now.
+    let cut = match options.partition {
+        Some(partition) => match run.drivers.get(partition.robot) {
+            Some(driver) => Some((partition, driver.station)),
+            None => {
+                return Err(SimError::PartitionRobot {
+                    robot: partition.robot,
+                    robots: run.drivers.len(),
+                });
+            }
+        },
+        None => None,
+    };
+    let mut isolated = false;
     while run.elapsed() < options.duration && !run.drivers.iter().all(|driver| driver.done) {
+        if let Some((partition, station)) = cut {
+            let elapsed = run.elapsed();
+            let due = elapsed >= partition.from && elapsed < partition.until;
+            if due != isolated {
+                run.fleet.isolate(due.then_some(station))?;
+                isolated = due;
+            }
+        }
         run.step(options.step).await?;
         let elapsed = run.elapsed();
         if elapsed.as_secs() > second {
@@ -456,7 +510,7 @@ impl<'a, F: Fleet> Run<'a, F> {
                 let _ = core.handle_scan(now, &seen);
             });
             let events = context.fleet.take_events(driver.station);
-            driver.listen(context.map, events);
+            context.report.grants_revoked += driver.listen(context.map, events);
             if driver.done {
                 commands.push(Command {
                     hold_at: Some(robot.motion.along),
@@ -477,10 +531,12 @@ impl<'a, F: Fleet> Run<'a, F> {
         self.world.step(dt, &commands);
         if self.world.collisions > collisions {
             self.report.picture.incidents.extend(touching(&self.world));
+            tracing::debug!(t, "bodies touched");
         }
         for index in 0..self.drivers.len() {
             self.after_step(index, record, t);
         }
+        let violations = self.report.conflict_zone_violations;
         count_conflicts(
             &self.world,
             &self.drivers,
@@ -488,6 +544,9 @@ impl<'a, F: Fleet> Run<'a, F> {
             &mut self.in_conflict,
             &mut self.report,
         );
+        if self.report.conflict_zone_violations > violations {
+            tracing::debug!(t, pairs = ?self.in_conflict, "robots in conflict inside a zone");
+        }
         self.fleet.advance(step).await;
         Ok(())
     }
@@ -595,6 +654,8 @@ fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) -> RunReport 
         tasks_skipped: 0,
         grants_returned: 0,
         urgent_requests: 0,
+        grants_revoked: 0,
+        held_at_occupied_zone: 0,
         messages: 0,
         deliveries: 0,
         secure: false,
