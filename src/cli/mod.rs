@@ -5,6 +5,8 @@
 #[cfg(feature = "zenoh")]
 mod acl;
 mod convert;
+#[cfg(feature = "zenoh")]
+mod cross;
 mod demo;
 mod hex;
 #[cfg(feature = "zenoh")]
@@ -47,6 +49,9 @@ enum Command {
     /// Print the live traffic under a key expression, decoded whatever its codec.
     #[cfg(feature = "zenoh")]
     Spy(spy::SpyArgs),
+    /// Ask to cross an intersection as one vehicle and print its negotiation as JSON lines.
+    #[cfg(feature = "zenoh")]
+    Cross(cross::CrossArgs),
     /// Simulate a scenario under each policy on a virtual clock and compare them.
     Sim(sim::SimArgs),
     /// The site's keys: signing keys and the roster of public keys, the CA and the
@@ -118,6 +123,8 @@ pub(crate) fn main() -> ExitCode {
         Command::Pub(args) => publish::run(args),
         #[cfg(feature = "zenoh")]
         Command::Spy(args) => spy::run(args),
+        #[cfg(feature = "zenoh")]
+        Command::Cross(args) => cross::run(args),
         Command::Sim(args) => sim::run_command(args, io::stdout().lock()),
         #[cfg(feature = "zenoh")]
         Command::Pki(args) => pki::run(args, io::stdout().lock()),

@@ -235,6 +235,12 @@ impl Runtime {
             .input(|core, now| core.request_crossing(now, request))
     }
 
+    /// The granted vehicle can no longer stop before the zone: the watchdog keeps its
+    /// grant from now on (docs/protocol.md, "Watchdog").
+    pub fn commit_crossing(&self) {
+        self.shared.input(|core, now| core.commit_crossing(now));
+    }
+
     /// The vehicle entered the intersection it was granted.
     ///
     /// # Errors
