@@ -1,0 +1,181 @@
+#!/usr/bin/env python3
+"""The LAN test (issue 8): three hosts on one Ethernet segment, each a network namespace
+this script creates and removes (ip netns, veth, a bridge in a namespace of its own;
+root needed). Each host runs coop with the default peer configuration: no endpoint given,
+so the peers find each other by multicast scouting.
+
+Each host publishes every message type (CAM, DENM, CPM, MCM, ACK_MCM) twice a second
+with `coop pub`, and hears the site with `coop spy --json`. The script checks, from the
+spies' time-stamped lines:
+  1. with the three up, every host hears every type from both others;
+  2. with host 3's link down, hosts 1 and 2 still hear each other, and host 3 hears no one;
+  3. with the link up again, host 3 and the others hear each other again.
+
+Usage: tests/lan/lan.py path/to/coop
+"""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+COOP = os.path.abspath(sys.argv[1] if len(sys.argv) > 1 else "target/debug/coop")
+TAG = f"cl{os.getpid() % 100000}"  # short: interface names have at most 15 characters
+BRIDGE_NS = f"{TAG}-br"
+HOSTS = [1, 2, 3]
+SITE = "lan"
+KINDS = ["cam", "denm", "cpm", "mcm", "ack_mcm"]
+VECTORS = os.path.join(os.path.dirname(__file__), "..", "..", "codecs", "tests", "vectors")
+# How long each phase lasts, s; the publishers run through all three.
+UP, CUT, BACK = 12.0, 10.0, 12.0
+# Scouting and subscription take a moment after a change: lines this soon after one
+# are not counted for or against it.
+SETTLE = 4.0
+
+
+def sh(*args, ns=None):
+    command = (["ip", "netns", "exec", ns] if ns else []) + list(args)
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+
+
+def host_ns(host):
+    return f"{TAG}-h{host}"
+
+
+def set_up():
+    sh("ip", "netns", "add", BRIDGE_NS)
+    sh("ip", "link", "add", "br0", "type", "bridge", ns=BRIDGE_NS)
+    sh("ip", "link", "set", "br0", "up", ns=BRIDGE_NS)
+    for host in HOSTS:
+        ns = host_ns(host)
+        sh("ip", "netns", "add", ns)
+        sh("ip", "link", "set", "lo", "up", ns=ns)
+        # One end in the host, named eth0 there; the other on the bridge.
+        sh("ip", "link", "add", "eth0", "netns", ns, "type", "veth",
+           "peer", "name", f"port{host}", "netns", BRIDGE_NS)
+        sh("ip", "link", "set", f"port{host}", "master", "br0", ns=BRIDGE_NS)
+        sh("ip", "link", "set", f"port{host}", "up", ns=BRIDGE_NS)
+        sh("ip", "addr", "add", f"10.231.0.{host}/24", "dev", "eth0", ns=ns)
+        sh("ip", "link", "set", "eth0", "up", ns=ns)
+        # Scouting sends to 224.0.0.224: the host needs a route for multicast.
+        sh("ip", "route", "add", "224.0.0.0/4", "dev", "eth0", ns=ns)
+
+
+def tear_down():
+    for ns in [host_ns(h) for h in HOSTS] + [BRIDGE_NS]:
+        subprocess.run(["ip", "netns", "del", ns], stderr=subprocess.DEVNULL)
+
+
+def message(kind, host):
+    typical = [v for v in json.load(open(os.path.join(VECTORS, f"{kind}.json")))
+               if v["name"].startswith("typical")][0]["message"]
+    typical["station_id"] = host
+    return json.dumps(typical)
+
+
+CHILDREN = []
+
+
+def start(host, args, stdout):
+    child = subprocess.Popen(["ip", "netns", "exec", host_ns(host), COOP] + args,
+                             stdout=stdout, stderr=subprocess.PIPE, text=True)
+    CHILDREN.append(child)
+    return child
+
+
+def main():
+    total = UP + CUT + BACK
+    spies, publishers = {}, []
+    for host in HOSTS:
+        spies[host] = start(host, ["spy", "--site", SITE, "--json",
+                                   "--timeout", str(int(total + 8))], subprocess.PIPE)
+    time.sleep(1.0)
+    t0 = time.time()
+    for host in HOSTS:
+        for kind in KINDS:
+            publishers.append(start(host, [
+                "pub", kind, "--json", message(kind, host), "--site", SITE,
+                "--count", str(int(total * 2)), "--rate", "2", "--wait", "0"],
+                subprocess.DEVNULL))
+    time.sleep(UP)
+    cut_at = time.time()
+    sh("ip", "link", "set", "port3", "down", ns=BRIDGE_NS)
+    time.sleep(CUT)
+    back_at = time.time()
+    sh("ip", "link", "set", "port3", "up", ns=BRIDGE_NS)
+    time.sleep(BACK)
+    end = time.time()
+    for publisher in publishers:
+        publisher.wait(timeout=60)
+        if publisher.returncode != 0:
+            sys.exit(f"a publisher failed: {publisher.stderr.read()}")
+    heard = {}
+    for host, spy in spies.items():
+        out, err = spy.communicate(timeout=60)
+        lines = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+        if not lines:
+            sys.exit(f"host {host} heard nothing: {err}")
+        heard[host] = lines
+    return check(heard, t0, cut_at, back_at, end)
+
+
+def senders(lines, since, until):
+    """(sender, kind) pairs heard in [since, until)."""
+    pairs = set()
+    for line in lines:
+        if "message" in line and since <= line["time"] < until:
+            pairs.add((line["message"]["station_id"], line["message"]["type"]))
+    return pairs
+
+
+def check(heard, t0, cut_at, back_at, end):
+    failures = []
+    every = {(h, k) for h in HOSTS for k in KINDS}
+
+    def expect(host, since, until, want, phase):
+        got = senders(heard[host], since, until)
+        missing = sorted(want - got)
+        if missing:
+            failures.append(f"{phase}: host {host} did not hear {missing}")
+        return got
+
+    for host in HOSTS:
+        others = {(h, k) for (h, k) in every if h != host}
+        expect(host, t0 + SETTLE, cut_at, others, "all up")
+    for host in [1, 2]:
+        other = 3 - host
+        expect(host, cut_at + SETTLE, back_at, {(other, k) for k in KINDS}, "host 3 cut off")
+        leaked = {(h, k) for (h, k) in senders(heard[host], cut_at + SETTLE, back_at) if h == 3}
+        if leaked:
+            failures.append(f"host 3 cut off: host {host} still heard {sorted(leaked)}")
+    during = {(h, k) for (h, k) in senders(heard[3], cut_at + SETTLE, back_at) if h != 3}
+    if during:
+        failures.append(f"host 3 cut off: it still heard {sorted(during)}")
+    for host in HOSTS:
+        others = {(h, k) for (h, k) in every if h != host}
+        expect(host, back_at + SETTLE, end, others, "host 3 back")
+    counts = {h: len(lines) for h, lines in heard.items()}
+    print(f"lan: lines heard per host {counts}")
+    for failure in failures:
+        print(f"lan: FAIL {failure}", file=sys.stderr)
+    if not failures:
+        print("lan: 3 hosts found each other by multicast scouting and exchanged every "
+              "message type; with host 3 cut off, hosts 1 and 2 went on and host 3 heard "
+              "no one; back, it rejoined")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    if os.geteuid() != 0:
+        sys.exit("lan: needs root (ip netns)")
+    tear_down()
+    try:
+        set_up()
+        code = main()
+    finally:
+        for child in CHILDREN:
+            if child.poll() is None:
+                child.kill()
+        tear_down()
+    sys.exit(code)
