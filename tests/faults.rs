@@ -29,7 +29,7 @@ struct Vehicle {
 }
 
 impl Vehicle {
-    /// Starts vehicle `id` listening on `port` and connected to `peers`.
+    /// Starts vehicle `id` as a peer listening on `port` and connected to `peers`.
     fn start(id: u32, port: u16, peers: &[u16], extra: &[&str]) -> Self {
         let mut command = Command::new(env!("CARGO_BIN_EXE_coop"));
         command.args(["cross", "--id", &id.to_string(), "--site", SITE]);
@@ -38,6 +38,11 @@ impl Vehicle {
             command.args(["--connect", &endpoint(*peer)]);
         }
         command.args(extra);
+        Self::spawn(id, command)
+    }
+
+    /// Starts vehicle `id` as `command` (a `coop cross`) gives it.
+    fn spawn(id: u32, mut command: Command) -> Self {
         let mut child = command
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
@@ -305,4 +310,91 @@ fn a_short_link_lease_makes_a_frozen_peer_go_in_about_a_second_not_ten() {
         default, None,
         "gone after {default:?} with the default lease"
     );
+}
+
+/// A Zenoh router process: `coop spy` in router mode, listening on `port`.
+fn router(port: u16, peers: &[u16]) -> Child {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_coop"));
+    command.args(["spy", "--site", SITE, "--mode", "router", "--no-multicast"]);
+    command.args(["--listen", &endpoint(port)]);
+    for peer in peers {
+        command.args(["--connect", &endpoint(*peer)]);
+    }
+    command
+        .stdout(Stdio::null())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("a router starts")
+}
+
+#[test]
+fn when_the_router_dies_mid_negotiation_clients_move_to_the_other_and_go_on() {
+    let (r1_port, r2_port) = (free_port(), free_port());
+    // The clients find only R1 up when they start, so they all use it; R2, linked to R1,
+    // comes up after them.
+    let mut r1 = Guard(router(r1_port, &[]));
+    std::thread::sleep(Duration::from_millis(500));
+    let both = [
+        "--mode",
+        "client",
+        "--connect",
+        &endpoint(r1_port),
+        "--connect",
+        &endpoint(r2_port),
+    ];
+    let client = |id: u32, extra: &[&str]| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_coop"));
+        command.args([
+            "cross",
+            "--id",
+            &id.to_string(),
+            "--site",
+            SITE,
+            "--no-multicast",
+        ]);
+        command.args(both).args(extra);
+        command
+    };
+    // As in the freeze test: C holds the intersection while A and B arrive; A's grant
+    // then rests on B. R1 dies while A holds that grant.
+    let mut c = Vehicle::spawn(3, client(3, &["--hold", "2500", "--inside", "200"]));
+    c.wait_for("granted", PATIENCE);
+    let mut a = Vehicle::spawn(
+        1,
+        client(1, &["--priority", "5", "--hold", "2000", "--inside", "300"]),
+    );
+    let mut b = Vehicle::spawn(2, client(2, &["--priority", "1", "--inside", "300"]));
+    a.wait_for("waiting", PATIENCE);
+    b.wait_for("waiting", PATIENCE);
+    let r2 = Guard(router(r2_port, &[r1_port]));
+    c.wait_for("cleared", PATIENCE);
+    a.wait_for("granted", PATIENCE);
+    r1.0.kill().expect("the router killed");
+    let _ = r1.0.wait();
+    let a_steps = a.finish();
+    let b_steps = b.finish();
+    c.finish();
+    // Through R2 only: had the clients stayed cut off, each would have seen the other's
+    // claim lapse after the lease and entered (case 1 of the guarantee).
+    assert!(
+        time_of(&b_steps, "entered") > time_of(&a_steps, "exited"),
+        "never inside together: A {a_steps:?}, B {b_steps:?}"
+    );
+    // The move took less than the watchdog's 300 ms: A heard B throughout and kept its
+    // grant.
+    assert!(
+        a_steps.iter().all(|step| step.event != "revoked"),
+        "{a_steps:?}"
+    );
+    drop(r2);
+}
+
+/// Kills the process when dropped, so that a failed test leaves no router behind.
+struct Guard(Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
 }
