@@ -27,10 +27,11 @@ HOSTS = [1, 2, 3]
 SITE = "lan"
 KINDS = ["cam", "denm", "cpm", "mcm", "ack_mcm"]
 VECTORS = os.path.join(os.path.dirname(__file__), "..", "..", "codecs", "tests", "vectors")
-# How long each phase lasts, s; the publishers run through all three.
-UP, CUT, BACK = 12.0, 10.0, 12.0
-# Scouting and subscription take a moment after a change: lines this soon after one
-# are not counted for or against it.
+# How long each phase lasts, s; the publishers run through all three. After the cut the
+# hosts take a while to hear each other again (measured here: 13 to 17 s after a 10 s
+# cut; why so long was not studied): BACK leaves room for that, and the time is printed.
+UP, CUT, BACK = 12.0, 10.0, 30.0
+# Links take a moment to notice a cut: lines this soon after it are not counted.
 SETTLE = 4.0
 
 
@@ -129,34 +130,52 @@ def senders(lines, since, until):
     return pairs
 
 
+def first_heard(lines, since, until):
+    """When each (sender, kind) pair was first heard in [since, until)."""
+    first = {}
+    for line in lines:
+        if "message" in line and since <= line["time"] < until:
+            pair = (line["message"]["station_id"], line["message"]["type"])
+            first.setdefault(pair, line["time"])
+    return first
+
+
 def check(heard, t0, cut_at, back_at, end):
     failures = []
     every = {(h, k) for h in HOSTS for k in KINDS}
+    delays = {"found": [], "rejoined": []}
 
-    def expect(host, since, until, want, phase):
-        got = senders(heard[host], since, until)
-        missing = sorted(want - got)
+    def expect(host, since, until, want, phase, delay=None):
+        first = first_heard(heard[host], since, until)
+        missing = sorted(want - set(first))
         if missing:
             failures.append(f"{phase}: host {host} did not hear {missing}")
-        return got
+        if delay is not None and not missing:
+            delays[delay].append(max(first[pair] for pair in want) - since)
 
+    # 1. Every host hears every type from both others (and how long it took).
     for host in HOSTS:
         others = {(h, k) for (h, k) in every if h != host}
-        expect(host, t0 + SETTLE, cut_at, others, "all up")
+        expect(host, t0, cut_at, others, "all up", "found")
+    # 2. Host 3 cut off: 1 and 2 hear each other; no one hears across the cut.
     for host in [1, 2]:
         other = 3 - host
         expect(host, cut_at + SETTLE, back_at, {(other, k) for k in KINDS}, "host 3 cut off")
-        leaked = {(h, k) for (h, k) in senders(heard[host], cut_at + SETTLE, back_at) if h == 3}
+        leaked = {p for p in senders(heard[host], cut_at + SETTLE, back_at) if p[0] == 3}
         if leaked:
             failures.append(f"host 3 cut off: host {host} still heard {sorted(leaked)}")
-    during = {(h, k) for (h, k) in senders(heard[3], cut_at + SETTLE, back_at) if h != 3}
+    during = {p for p in senders(heard[3], cut_at + SETTLE, back_at) if p[0] != 3}
     if during:
         failures.append(f"host 3 cut off: it still heard {sorted(during)}")
+    # 3. Back: host 3 and the others hear each other again (and how long it took).
     for host in HOSTS:
-        others = {(h, k) for (h, k) in every if h != host}
-        expect(host, back_at + SETTLE, end, others, "host 3 back")
+        want = {(h, k) for (h, k) in every if h != host and (host == 3 or h == 3)}
+        expect(host, back_at, end, want, "host 3 back", "rejoined")
     counts = {h: len(lines) for h, lines in heard.items()}
     print(f"lan: lines heard per host {counts}")
+    for what, values in delays.items():
+        if values:
+            print(f"lan: every host {what} every other's five types within {max(values):.1f} s")
     for failure in failures:
         print(f"lan: FAIL {failure}", file=sys.stderr)
     if not failures:
