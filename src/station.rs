@@ -689,6 +689,7 @@ impl Station {
         let declarations = self.listen(
             &[Selection::of(T::KIND, scope)],
             |m| T::try_from_message(m).ok(),
+            || true,
             move |received| {
                 callback(received);
                 Handed::Taken
@@ -709,10 +710,15 @@ impl Station {
     where
         F: Fn(Received<Message>) + Send + Sync + 'static,
     {
-        let declarations = self.listen(selections, Some, move |received| {
-            callback(received);
-            Handed::Taken
-        })?;
+        let declarations = self.listen(
+            selections,
+            Some,
+            || true,
+            move |received| {
+                callback(received);
+                Handed::Taken
+            },
+        )?;
         Ok(Listener {
             _declarations: declarations,
         })
@@ -724,13 +730,17 @@ impl Station {
         convert: fn(Message) -> Option<T>,
     ) -> Result<Subscription<T>, StationError> {
         let (sender, receiver) = mpsc::channel(self.inner.queue_capacity);
-        let declarations = self.listen(selections, convert, move |received| {
-            match sender.try_send(received) {
+        let room = sender.clone();
+        let declarations = self.listen(
+            selections,
+            convert,
+            move || room.capacity() > 0,
+            move |received| match sender.try_send(received) {
                 Ok(()) => Handed::Taken,
                 Err(mpsc::error::TrySendError::Full(_)) => Handed::Full,
                 Err(mpsc::error::TrySendError::Closed(_)) => Handed::ReaderGone,
-            }
-        })?;
+            },
+        )?;
         Ok(Subscription {
             receiver,
             _declarations: declarations,
@@ -738,11 +748,15 @@ impl Station {
     }
 
     /// Subscribes to every key expression of the selections with one handler that checks
-    /// and decodes each sample and gives it to `sink`.
+    /// and decodes each sample and gives it to `sink`. While `room` says the sink is full,
+    /// samples are dropped (and counted) before they are decoded: a reader that is behind
+    /// must not cost the transport's thread, which other traffic shares, a decode per
+    /// sample it will not take.
     fn listen<T: Send + 'static>(
         &self,
         selections: &[Selection],
         convert: fn(Message) -> Option<T>,
+        room: impl Fn() -> bool + Send + Sync + 'static,
         sink: impl Fn(Received<T>) -> Handed + Send + Sync + 'static,
     ) -> Result<Vec<Declaration>, StationError> {
         let mut exprs = Vec::new();
@@ -766,6 +780,12 @@ impl Station {
                 if sender == station && !hear_own {
                     // Zenoh hands a session its own messages; they need no decoding.
                     counters.own.fetch_add(1, Ordering::Relaxed);
+                    return;
+                }
+                if !room() {
+                    if bump(&counters.overflowed) {
+                        tracing::warn!(%station, key = delivery.key, "a subscription's reader is behind: dropped");
+                    }
                     return;
                 }
                 let decoded = match open_sample(topic, &delivery, verifier) {
