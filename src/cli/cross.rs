@@ -30,7 +30,7 @@ pub(super) struct CrossArgs {
     /// The arm it comes from.
     #[arg(long, default_value_t = 0)]
     arm: u8,
-    /// Where it goes: straight, left, right or back.
+    /// Where it goes: straight, left or right.
     #[arg(long, default_value = "straight", value_parser = parse_direction)]
     direction: Direction,
     /// The task priority (higher goes first under the priority rules).
@@ -60,7 +60,7 @@ enum PolicyArg {
 }
 
 fn parse_direction(text: &str) -> Result<Direction, String> {
-    Direction::from_name(text).ok_or_else(|| format!("{text:?}: straight, left, right or back"))
+    Direction::from_name(text).ok_or_else(|| format!("{text:?}: straight, left or right"))
 }
 
 /// How often the vehicle looks at its clock between events.
@@ -84,7 +84,7 @@ pub(super) fn run(args: &CrossArgs) -> Result<(), CliError> {
         },
         priority: TaskPriority(args.priority),
         urgency: Urgency(0),
-        eta: Eta::new(0).map_err(CliError::Scene)?,
+        eta: Eta::new(0).map_err(|e| CliError::Usage(format!("an ETA of 0: {e}")))?,
     };
     runtime()?.block_on(async {
         let network = Station::builder(args.network.site(), id)
@@ -98,7 +98,8 @@ pub(super) fn run(args: &CrossArgs) -> Result<(), CliError> {
         let mut vehicle = Runtime::start(network, core)
             .map_err(|e| CliError::Usage(format!("the vehicle's runtime: {e}")))?;
         vehicle.pose(
-            Position::from_metres(Point2::new(0.0, 0.0)).map_err(CliError::Scene)?,
+            Position::from_metres(Point2::new(0.0, 0.0))
+                .map_err(|e| CliError::Usage(format!("the origin: {e}")))?,
             None,
         );
         let outcome = negotiate(&mut vehicle, request, args).await;

@@ -658,6 +658,25 @@ mod tests {
     }
 
     #[test]
+    fn a_link_lease_sets_zenohs_lease_and_one_under_100_ms_is_refused() {
+        let config = ZenohConfig {
+            link_lease: Some(Duration::from_millis(1500)),
+            ..ZenohConfig::default()
+        };
+        let zenoh = config.to_zenoh().expect("a valid lease");
+        assert_eq!(get(&zenoh, "transport/link/tx/lease"), "1500");
+        assert_eq!(get(&zenoh, "transport/link/tx/keep_alive"), "4");
+        let short = ZenohConfig {
+            link_lease: Some(Duration::from_millis(99)),
+            ..ZenohConfig::default()
+        };
+        match short.to_zenoh() {
+            Err(TransportError::Config(reason)) => assert!(reason.contains("99 ms"), "{reason}"),
+            other => panic!("a 99 ms lease accepted: {other:?}"),
+        }
+    }
+
+    #[test]
     fn each_class_has_its_own_priority() {
         assert_eq!(priority(QosClass::Negotiation), Priority::RealTime);
         assert_eq!(priority(QosClass::Alert), Priority::InteractiveHigh);
