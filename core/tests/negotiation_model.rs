@@ -16,6 +16,8 @@
 //!   tick late); a copy late by one tick (it arrives after later messages: reordering); a
 //!   vehicle that crashes at any point of a tick (fail-stop). A vehicle that has crossed
 //!   matters to no one any more: copies for it are dropped.
+//! - A bystander, a station taking no part, is heard by everyone at the start of each
+//!   tick: it shows that their reception works, so that a crashed holder's claim lapses.
 //!
 //! Checked at the end of every tick: no two vehicles with conflicting maneuvers inside at
 //! once (a vehicle that crashes inside counts until the end of that tick; after that, what
@@ -39,6 +41,7 @@ use coop_core::units::{Eta, Timestamp};
 
 const INTERSECTION: IntersectionId = IntersectionId(1);
 const SUPERVISOR: StationId = StationId(100);
+const BYSTANDER: StationId = StationId(200);
 
 /// What is explored.
 #[derive(Debug, Clone)]
@@ -55,6 +58,10 @@ struct Model {
     budget: Faults,
     /// The last tick a run may reach without every live vehicle having crossed.
     horizon: u32,
+    /// Whether every station hears, at the start of each tick, a station that takes no
+    /// part (its CAMs): the evidence that its reception works, without which a silent
+    /// claim never lapses. Its messages are not subject to the faults.
+    bystander: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,6 +123,7 @@ impl Model {
             inside_ticks: 1,
             budget,
             horizon: 60,
+            bystander: true,
         }
     }
 
@@ -329,6 +337,9 @@ impl<'m> Explorer<'m> {
                 start.phase = Phase::Asking;
             }
             _ => {}
+        }
+        if self.model.bystander {
+            start.negotiator.heard_from(now, BYSTANDER);
         }
         let can_crash = self.model.budget.crashes > 0 && start.phase != Phase::Beacon;
         // A local search: (station, arrivals left, timer fired, messages sent).
@@ -863,14 +874,27 @@ fn without_a_listen_window_two_vehicles_enter_together() {
     assert_eq!(violation.property, Property::Safety);
 }
 
+const ONE_CRASH: Faults = Faults {
+    crashes: 1,
+    ..Faults::NONE
+};
+
 #[test]
 fn with_a_lease_beyond_the_horizon_a_crashed_holder_blocks_the_others() {
-    let crash = Faults {
-        crashes: 1,
-        ..Faults::NONE
-    };
-    let mut model = simultaneous_pair(crash);
+    let mut model = simultaneous_pair(ONE_CRASH);
     model.config.lease = Duration::from_secs(60);
+    let violation = explore(&model)
+        .violation
+        .expect("the crashed holder's claim never lapses");
+    assert_eq!(violation.property, Property::Progress);
+}
+
+/// With no one else on the site, a survivor cannot tell a crashed holder from its own
+/// deafness, and waits: fail-safe, and a progress violation that the search must find.
+#[test]
+fn with_no_one_else_heard_a_crashed_holder_blocks_the_others() {
+    let mut model = simultaneous_pair(ONE_CRASH);
+    model.bystander = false;
     let violation = explore(&model)
         .violation
         .expect("the crashed holder's claim never lapses");

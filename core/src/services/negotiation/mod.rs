@@ -16,7 +16,9 @@
 //! (or it is heard again). Silence means a frozen, crashed or cut-off station, and one that
 //! is cut off will see this vehicle's claim lapse and may enter.
 //! While inside it sends CROSSING; on leaving, CLEARED (repeated). A claim that is not
-//! refreshed within the lease lapses, so a crashed holder stops blocking the others.
+//! refreshed within the lease lapses, so a crashed holder stops blocking the others, but
+//! only once this station has heard some station since the lease ran out: one cut off
+//! from everyone cannot tell a silent holder from its own deafness, and keeps waiting.
 //!
 //! Answers between vehicles follow one deterministic order known to all: a waiting vehicle
 //! accepts a conflicting request that ranks before its own and *promises* to wait until
@@ -77,6 +79,10 @@ pub struct NegotiationConfig {
     /// (the supervisor, or a contender that accepted) is silent for this many retransmit
     /// intervals; `None`: never (a silent station then counts until its claim lapses).
     pub watchdog_periods: Option<u32>,
+    /// A claim no longer refreshed lapses only once some station has been heard after its
+    /// lease ran out, so a station cut off from everyone keeps waiting; `false`: it
+    /// lapses at the end of its lease, whatever else is heard.
+    pub lapse_needs_evidence: bool,
 }
 
 impl NegotiationConfig {
@@ -93,6 +99,7 @@ impl NegotiationConfig {
             end_repetitions: 3,
             request_timeout: None,
             watchdog_periods: Some(3),
+            lapse_needs_evidence: true,
         }
     }
 
@@ -271,9 +278,41 @@ struct Claim {
 }
 
 impl Claim {
-    fn is_live(&self, now: Timestamp, lease: Duration) -> bool {
+    /// Whether the claim still holds at `now` under `lapse`: it is a REQUEST or CROSSING
+    /// that has not lapsed.
+    fn is_live(&self, now: Timestamp, lapse: &Lapse) -> bool {
         matches!(self.phase, ManeuverPhase::Request | ManeuverPhase::Crossing)
-            && now.since(self.heard_at) < lease
+            && !lapse.has_lapsed(self.heard_at, now)
+    }
+}
+
+/// When a claim that is no longer refreshed lapses: a lease after it was last heard, and
+/// only once this station has heard someone since the lease ran out. A holder refreshes
+/// its claim every retransmit interval, so silence means it is gone only if this station
+/// can hear; one cut off from everyone (its link down, its router gone) keeps every claim
+/// it knew, and waits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct Lapse {
+    lease: Duration,
+    /// Off: a claim lapses a lease after it was heard, whatever else is heard.
+    needs_evidence: bool,
+    /// When this station last heard any other station, by any message.
+    last_heard: Option<Timestamp>,
+}
+
+impl Lapse {
+    fn has_lapsed(&self, heard_at: Timestamp, now: Timestamp) -> bool {
+        let runs_out = heard_at.plus(self.lease);
+        now >= runs_out
+            && (!self.needs_evidence || self.last_heard.is_some_and(|at| at >= runs_out))
+    }
+
+    /// Some station heard at `now`; returns how long nothing had been heard before, if
+    /// anything ever was.
+    fn note(&mut self, now: Timestamp) -> Option<Duration> {
+        let before = self.last_heard;
+        self.last_heard = Some(before.map_or(now, |at| at.max(now)));
+        before.map(|at| now.since(at))
     }
 }
 
@@ -339,6 +378,8 @@ pub struct Negotiator {
     claims: BTreeMap<(IntersectionId, StationId), Claim>,
     /// When each other station was last heard (any MCM or ACK_MCM), for the watchdog.
     heard: BTreeMap<StationId, Timestamp>,
+    /// When silent claims lapse.
+    lapse: Lapse,
     /// As a supervisor: the requests granted, per intersection, until their claims end.
     grants: BTreeMap<(IntersectionId, StationId), RequestId>,
     outbox: VecDeque<Message>,
@@ -356,6 +397,11 @@ impl Negotiator {
         position: Position,
     ) -> Result<Self, NegotiationConfigError> {
         config.validate()?;
+        let lapse = Lapse {
+            lease: config.lease,
+            needs_evidence: config.lapse_needs_evidence,
+            last_heard: None,
+        };
         Ok(Self {
             config,
             station_id,
@@ -366,6 +412,7 @@ impl Negotiator {
             ending: None,
             claims: BTreeMap::new(),
             heard: BTreeMap::new(),
+            lapse,
             grants: BTreeMap::new(),
             outbox: VecDeque::new(),
             events: VecDeque::new(),
@@ -559,9 +606,11 @@ impl Negotiator {
         self.watch(now);
         self.evaluate(now);
         self.send_due(now);
-        let lease = self.config.lease;
-        self.claims
-            .retain(|_, claim| now.since(claim.heard_at) < lease.saturating_mul(3));
+        let (lease, lapse) = (self.config.lease, self.lapse);
+        // Forgotten a while after they end or lapse; one kept for want of evidence stays.
+        self.claims.retain(|_, claim| {
+            now.since(claim.heard_at) < lease.saturating_mul(3) || claim.is_live(now, &lapse)
+        });
         self.heard
             .retain(|_, heard| now.since(*heard) < lease.saturating_mul(3));
     }
@@ -592,8 +641,10 @@ impl Negotiator {
         let lapse = self
             .claims
             .values()
-            .filter(|claim| waiting && claim.is_live(self.now, self.config.lease))
+            .filter(|claim| waiting && claim.is_live(self.now, &self.lapse))
             .map(|claim| claim.heard_at.plus(self.config.lease))
+            // One kept for want of evidence lapses on a message, not on a timer.
+            .filter(|&runs_out| runs_out > self.now)
             .min();
         [own, ending, watchdog, lapse].into_iter().flatten().min()
     }
@@ -687,11 +738,11 @@ impl Negotiator {
             return (true, None);
         }
         let table = self.config.table(intersection);
-        let lease = self.config.lease;
+        let lapse = self.lapse;
         let conflicting = |(i, station): &(IntersectionId, StationId), other: &Claim| {
             *i == intersection
                 && *station != from
-                && other.is_live(now, lease)
+                && other.is_live(now, &lapse)
                 && table.conflicts(&other.maneuver, &claim.maneuver)
         };
         let held = self.grants.keys().any(|key| {
@@ -719,17 +770,46 @@ impl Negotiator {
 
     /// Forgets grants whose claims ended, lapsed or moved to another request.
     fn prune_grants(&mut self, now: Timestamp) {
-        let (claims, lease) = (&self.claims, self.config.lease);
+        let (claims, lapse) = (&self.claims, self.lapse);
         self.grants.retain(|key, request_id| {
             claims
                 .get(key)
-                .is_some_and(|claim| claim.request_id == *request_id && claim.is_live(now, lease))
+                .is_some_and(|claim| claim.request_id == *request_id && claim.is_live(now, &lapse))
         });
     }
 
     fn hear(&mut self, now: Timestamp, station: StationId) {
         let heard = self.heard.entry(station).or_insert(now);
         *heard = (*heard).max(now);
+        self.heard_anyone(now);
+    }
+
+    /// Any message of another station (a CAM, say) heard at `now`: evidence that this
+    /// station's reception works, which lets silent claims lapse.
+    pub fn heard_from(&mut self, now: Timestamp, station: StationId) {
+        self.advance(now);
+        if station != self.station_id {
+            self.heard_anyone(now);
+            self.evaluate(now);
+        }
+    }
+
+    /// After hearing no one for longer than a listen window (its link was down, say), a
+    /// waiting request listens a whole window again. The first message back may come
+    /// from a bystander, before the refresh of a holder that is still there: the claim
+    /// would lapse on it, and the request be granted, while the holder goes on.
+    fn heard_anyone(&mut self, now: Timestamp) {
+        let deaf = self
+            .lapse
+            .note(now)
+            .is_none_or(|silence| silence > self.config.listen_window);
+        if deaf
+            && self.lapse.needs_evidence
+            && let Some(own) = self.own.as_mut()
+            && own.status == Status::Waiting
+        {
+            own.listening_since = own.listening_since.max(now);
+        }
     }
 
     /// The grantors the watchdog still watches: those whose claim is live (a contender
@@ -737,13 +817,13 @@ impl Negotiator {
     fn watched(&self, own: &Own) -> impl Iterator<Item = StationId> {
         let intersection = own.request.maneuver.id_intersection;
         let supervisor = self.config.supervisor(intersection);
-        let (now, lease) = (self.now, self.config.lease);
+        let now = self.now;
         own.grantors.iter().copied().filter(move |&station| {
             Some(station) == supervisor
                 || self
                     .claims
                     .get(&(intersection, station))
-                    .is_some_and(|claim| claim.is_live(now, lease))
+                    .is_some_and(|claim| claim.is_live(now, &self.lapse))
         })
     }
 
@@ -831,11 +911,10 @@ impl Negotiator {
             return;
         }
         let intersection = own.request.maneuver.id_intersection;
-        let lease = self.config.lease;
         let live = |station: StationId| {
             self.claims
                 .get(&(intersection, station))
-                .filter(|claim| claim.is_live(now, lease))
+                .filter(|claim| claim.is_live(now, &self.lapse))
         };
         // Who must have accepted: the grant rests on them.
         let grantors: BTreeSet<StationId> = match self.config.supervisor(intersection) {
@@ -846,7 +925,7 @@ impl Negotiator {
                     .iter()
                     .filter(|((i, _), claim)| {
                         *i == intersection
-                            && claim.is_live(now, lease)
+                            && claim.is_live(now, &self.lapse)
                             && table.conflicts(&own.request.maneuver, &claim.maneuver)
                     })
                     .map(|((_, station), _)| *station)

@@ -5,6 +5,7 @@ use nalgebra::Point2;
 
 const INTERSECTION: IntersectionId = IntersectionId(1);
 const BEACON: StationId = StationId(100);
+const BYSTANDER: StationId = StationId(200);
 
 fn ms(millis: u64) -> Timestamp {
     Timestamp(millis)
@@ -59,6 +60,11 @@ struct Site {
     crashed: Vec<bool>,
     /// Held before the zone: granted, it does not enter.
     held: Vec<bool>,
+    /// A station heard every 100 ms (its CAMs) by every node not crashed: evidence that
+    /// their reception works.
+    bystander: Option<StationId>,
+    /// The network between the nodes is down: what they send is lost.
+    cut: bool,
     lose: fn(&Message) -> bool,
     events: Vec<Vec<NegotiationEvent>>,
 }
@@ -73,6 +79,8 @@ impl Site {
             inside: vec![Vec::new(); ids.len()],
             crashed: vec![false; ids.len()],
             held: vec![false; ids.len()],
+            bystander: None,
+            cut: false,
             lose: |_| false,
             events: vec![Vec::new(); ids.len()],
         }
@@ -111,7 +119,7 @@ impl Site {
             self.in_flight = later;
             due.sort_by_key(|(at, _, _)| *at); // random delays reorder
             for (_, to, message) in due {
-                if self.crashed[to] {
+                if self.crashed[to] || self.cut {
                     continue;
                 }
                 match &message {
@@ -124,6 +132,11 @@ impl Site {
             for node in 0..self.nodes.len() {
                 if self.crashed[node] {
                     continue;
+                }
+                if let Some(bystander) = self.bystander
+                    && self.now.is_multiple_of(100)
+                {
+                    self.nodes[node].heard_from(now, bystander);
                 }
                 self.nodes[node].handle_timeout(now);
                 self.drive(node);
@@ -338,6 +351,7 @@ fn with_every_ack_lost_nobody_enters() {
 fn when_the_holder_crashes_the_others_cross_once_its_lease_runs_out() {
     let config = NegotiationConfig::default();
     let mut site = Site::new(&[1, 2], &config);
+    site.bystander = Some(BYSTANDER);
     site.request(0, ask(0, Direction::Straight, 1));
     site.request(1, ask(1, Direction::Straight, 1));
     site.run_until(400);
@@ -569,9 +583,10 @@ fn the_watchdog_takes_a_grant_back_within_three_intervals_of_supervisor_silence(
         site.nodes[0].entered(ms(910)).is_err(),
         "the fail-safe rule holds"
     );
-    // The supervisor thaws, still holding the grant: the vehicle is granted again.
+    // The supervisor thaws, still holding the grant: the vehicle, having heard no one for
+    // longer than a listen window, listens one again, and is granted again.
     site.crashed[1] = false;
-    site.run_until(1_300);
+    site.run_until(1_500);
     assert_eq!(site.nodes[0].status(), Status::Granted);
     assert_eq!(revocations(&site.events[0]).len(), 1);
 
@@ -596,10 +611,15 @@ fn a_committed_grant_is_not_taken_back() {
     site.nodes[0].entered(ms(2_000)).unwrap();
 }
 
-#[test]
-fn a_silent_contender_costs_the_grant_until_its_claim_lapses_then_rejoins_cleanly() {
-    let config = NegotiationConfig::default();
-    let mut site = Site::new(&[1, 2], &config);
+/// Stations 1 (priority 5) and 2 (priority 1) ask together at a free intersection, with
+/// or without a bystander heard; at 600 ms, 1 is granted and holds its grant before the
+/// zone, and 2 waits behind it.
+fn one_held_one_waiting(
+    config: &NegotiationConfig,
+    bystander: bool,
+) -> (Site, [CrossingRequest; 2]) {
+    let mut site = Site::new(&[1, 2], config);
+    site.bystander = bystander.then_some(BYSTANDER);
     site.held[0] = true;
     let requests = [
         ask(0, Direction::Straight, 5),
@@ -610,6 +630,12 @@ fn a_silent_contender_costs_the_grant_until_its_claim_lapses_then_rejoins_cleanl
     site.run_until(600);
     assert_eq!(site.nodes[0].status(), Status::Granted, "it ranks first");
     assert_eq!(site.nodes[1].status(), Status::Waiting);
+    (site, requests)
+}
+
+#[test]
+fn a_silent_contender_costs_the_grant_until_its_claim_lapses_then_rejoins_cleanly() {
+    let (mut site, requests) = one_held_one_waiting(&NegotiationConfig::default(), true);
     site.crashed[1] = true;
     site.run_until(910);
     assert_eq!(site.nodes[0].status(), Status::Waiting);
@@ -624,7 +650,8 @@ fn a_silent_contender_costs_the_grant_until_its_claim_lapses_then_rejoins_cleanl
         Status::Waiting,
         "its claim still lives"
     );
-    site.run_until(1_620);
+    // It lapses on the first message heard after that (the bystander's, every 100 ms).
+    site.run_until(1_720);
     assert_eq!(site.nodes[0].status(), Status::Granted, "its claim lapsed");
     // Station 2 thaws: it kept its promise, and station 1 keeps the grant.
     site.crashed[1] = false;
@@ -708,6 +735,94 @@ fn a_grant_given_across_a_partition_yields_to_a_conflicting_vehicle_inside() {
     );
     site.held[1] = false;
     site.run_until(3_000);
+    let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
+    assert_eq!(order, [0, 1]);
+    site.assert_exclusive(&requests, &ConflictTable::All);
+}
+
+/// Stations 1 and 2 at a free intersection: 1 is granted and holds its grant before the
+/// zone, 2 waits behind it; then 1 crashes, at 600 ms.
+fn a_holder_that_crashes_with_2_waiting(config: &NegotiationConfig) -> Site {
+    let (mut site, _) = one_held_one_waiting(config, false);
+    site.crashed[0] = true;
+    site
+}
+
+#[test]
+fn a_station_that_hears_no_one_keeps_a_silent_claim_and_waits() {
+    // Station 2 then hears no one at all, as when its own link is down: it cannot tell
+    // station 1's silence from its own deafness, so station 1's claim stands.
+    let mut site = a_holder_that_crashes_with_2_waiting(&NegotiationConfig::default());
+    site.run_until(5_000);
+    assert_eq!(
+        site.nodes[1].status(),
+        Status::Waiting,
+        "no evidence: it waits"
+    );
+    // Another station is heard: reception works, so station 1's silence means it is gone,
+    // once a listen window has let a refresh of station 1 come in, had it been there.
+    site.bystander = Some(BYSTANDER);
+    site.run_until(5_200);
+    assert_eq!(site.nodes[1].status(), Status::Waiting, "it listens again");
+    site.run_until(5_400);
+    assert_eq!(site.nodes[1].status(), Status::Crossing);
+    // The control: without the rule, the claim lapses a lease after the crash.
+    let config = NegotiationConfig {
+        lapse_needs_evidence: false,
+        ..NegotiationConfig::default()
+    };
+    let mut site = a_holder_that_crashes_with_2_waiting(&config);
+    site.run_until(1_800);
+    assert_eq!(site.nodes[1].status(), Status::Crossing);
+}
+
+#[test]
+fn only_a_station_heard_after_the_lease_ran_out_lapses_a_claim() {
+    // The bystander is heard until 900 ms, after station 1's last REQUEST but before its
+    // lease ran out (by 1 600 ms): that shows reception worked then, not that station 1
+    // would have been heard since. Station 2 keeps waiting.
+    let mut site = a_holder_that_crashes_with_2_waiting(&NegotiationConfig::default());
+    site.bystander = Some(BYSTANDER);
+    site.run_until(900);
+    site.bystander = None;
+    site.run_until(5_000);
+    assert_eq!(site.nodes[1].status(), Status::Waiting);
+}
+
+#[test]
+fn a_holder_heard_by_other_messages_but_no_longer_claiming_lapses() {
+    // Station 1's ENDs were lost and it went on elsewhere: its CAMs are still heard. A
+    // holder refreshes its claim every interval, so being heard without a refresh ends it,
+    // on a site of two stations too.
+    let mut site = a_holder_that_crashes_with_2_waiting(&NegotiationConfig::default());
+    site.bystander = Some(StationId(1));
+    site.run_until(1_800);
+    assert_eq!(site.nodes[1].status(), Status::Crossing);
+}
+
+#[test]
+fn after_an_outage_a_waiting_station_listens_again_before_a_claim_lapses() {
+    // Station 1 holds its grant before the zone and station 2 waits; the network is down
+    // for 3 s, the bystander cut off too. When it comes back, the bystander is heard
+    // 50 ms before station 1's refreshes get through: station 1's claim, silent for 3 s,
+    // would lapse on it, yet station 1 is there and granted.
+    let (mut site, requests) = one_held_one_waiting(&NegotiationConfig::default(), true);
+    site.cut = true;
+    site.bystander = None;
+    site.run_until(3_600);
+    assert_eq!(site.nodes[1].status(), Status::Waiting, "cut off, it waits");
+    site.bystander = Some(BYSTANDER);
+    site.run_until(3_650);
+    site.cut = false;
+    site.run_until(5_000);
+    assert_eq!(site.nodes[0].status(), Status::Granted, "it kept its grant");
+    assert_eq!(
+        site.nodes[1].status(),
+        Status::Waiting,
+        "it heard station 1 again"
+    );
+    site.held[0] = false;
+    site.run_until(7_000);
     let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
     assert_eq!(order, [0, 1]);
     site.assert_exclusive(&requests, &ConflictTable::All);
