@@ -2,6 +2,10 @@
 //! 127.0.0.1, frozen with SIGSTOP, thawed with SIGCONT and killed with SIGKILL while they
 //! hold or wait for a grant. Each process prints its negotiation as JSON lines with the
 //! wall-clock time, so the tests compare what happened across processes.
+//!
+//! A silent claim lapses only once its holder's peers have heard some station after its
+//! lease ran out (docs/protocol.md, "Cut off"): most tests have a bystander, a beacon
+//! that only sends CAMs, as a site has.
 
 mod support;
 
@@ -111,6 +115,18 @@ impl Vehicle {
         );
         std::mem::take(&mut self.seen)
     }
+
+    /// Checks that it prints no `event` for `span`.
+    fn expect_no(&mut self, event: &str, span: Duration) {
+        let deadline = Instant::now() + span;
+        while let Ok(step) = self
+            .lines
+            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+        {
+            assert_ne!(step.event, event, "vehicle {}: {:?}", self.id, self.seen);
+            self.seen.push(step);
+        }
+    }
 }
 
 impl Drop for Vehicle {
@@ -118,6 +134,52 @@ impl Drop for Vehicle {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// A beacon that takes no part in the negotiation: `coop pub` sending its CAM ten times a
+/// second for a minute, on the network that `network` gives.
+fn bystander(network: &[&str]) -> Guard {
+    const CAM: &str = r#"{"station_id":90,"generation_time":0,"station_type":"beacon","current_position":{"x":1.0,"y":1.0}}"#;
+    let mut command = Command::new(env!("CARGO_BIN_EXE_coop"));
+    command.args([
+        "pub",
+        "cam",
+        "--json",
+        CAM,
+        "--site",
+        SITE,
+        "--no-multicast",
+    ]);
+    command.args(["--count", "600", "--rate", "10", "--wait", "0"]);
+    command.args(network);
+    Guard(
+        command
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("coop pub starts"),
+    )
+}
+
+/// The queue of the contender tests. C holds the intersection while A (priority 5, then
+/// holding its grant 3 s) and B (priority 1) arrive: both wait, and B accepts A, which
+/// ranks first. Returns once C is through and A granted: A's grant rests on B.
+/// `start(id, extra)` starts vehicle `id` (C is 3, A 1, B 2) in that order;
+/// `before_c_clears` runs while A and B wait.
+fn queue_behind_c(
+    start: impl Fn(u32, &[&str]) -> Vehicle,
+    before_c_clears: impl FnOnce(),
+) -> (Vehicle, Vehicle, Vehicle) {
+    let mut c = start(3, &["--hold", "2500", "--inside", "200"]);
+    c.wait_for("granted", PATIENCE);
+    let mut a = start(1, &["--priority", "5", "--hold", "3000", "--inside", "300"]);
+    let mut b = start(2, &["--priority", "1", "--inside", "300"]);
+    a.wait_for("waiting", PATIENCE);
+    b.wait_for("waiting", PATIENCE);
+    before_c_clears();
+    c.wait_for("cleared", PATIENCE);
+    a.wait_for("granted", PATIENCE);
+    (c, a, b)
 }
 
 fn now_ms() -> u64 {
@@ -139,22 +201,25 @@ const PATIENCE: Duration = Duration::from_secs(15);
 
 #[test]
 fn a_holder_frozen_with_its_grant_lets_the_other_cross_after_the_lease_and_rejoins() {
-    let (a_port, b_port) = (free_port(), free_port());
+    let (beacon_port, a_port, b_port) = (free_port(), free_port(), free_port());
+    let _beacon = bystander(&["--listen", &endpoint(beacon_port)]);
     // A is granted alone and holds its grant 3 s before it enters.
-    let mut a = Vehicle::start(1, a_port, &[], &["--hold", "3000", "--inside", "300"]);
+    let mut a = Vehicle::start(
+        1,
+        a_port,
+        &[beacon_port],
+        &["--hold", "3000", "--inside", "300"],
+    );
     a.wait_for("granted", PATIENCE);
-    let mut b = Vehicle::start(2, b_port, &[a_port], &["--inside", "500"]);
+    let mut b = Vehicle::start(2, b_port, &[beacon_port, a_port], &["--inside", "500"]);
     b.wait_for("waiting", PATIENCE);
     // B hears A's claim and waits (A refuses: it holds the grant).
-    std::thread::sleep(Duration::from_millis(600));
-    assert!(
-        b.lines.try_iter().all(|step| step.event != "granted"),
-        "B waited"
-    );
+    b.expect_no("granted", Duration::from_millis(600));
     a.signal("-STOP");
     let frozen = now_ms();
     let entered = b.wait_for("entered", PATIENCE).t_ms;
-    // A's last REQUEST went out at most 100 ms before the freeze; the lease is 1 s.
+    // A's last REQUEST went out at most 100 ms before the freeze; the lease is 1 s, and
+    // the claim lapses on the next message heard (the beacon's, every 100 ms).
     let after = entered.saturating_sub(frozen);
     println!("B entered {after} ms after A froze");
     assert!(
@@ -180,24 +245,25 @@ fn a_holder_frozen_with_its_grant_lets_the_other_cross_after_the_lease_and_rejoi
     );
 }
 
+/// Peers on loopback, each connected to those started before it: the beacon, C, A, B.
+fn peers_c_a_b() -> (impl Fn(u32, &[&str]) -> Vehicle, Guard) {
+    let ports = [free_port(), free_port(), free_port(), free_port()];
+    let beacon = bystander(&["--listen", &endpoint(ports[0])]);
+    let start = move |id: u32, extra: &[&str]| {
+        let order = match id {
+            3 => 1,
+            1 => 2,
+            _ => 3,
+        };
+        Vehicle::start(id, ports[order], &ports[..order], extra)
+    };
+    (start, beacon)
+}
+
 #[test]
 fn a_grant_resting_on_a_frozen_contender_is_taken_back_within_the_watchdog() {
-    let (c_port, a_port, b_port) = (free_port(), free_port(), free_port());
-    // C holds the intersection while A (priority 5) and B (priority 1) arrive: both wait,
-    // and B accepts A, which ranks first. When C is through, A's grant rests on B.
-    let mut c = Vehicle::start(3, c_port, &[], &["--hold", "2500", "--inside", "200"]);
-    c.wait_for("granted", PATIENCE);
-    let mut a = Vehicle::start(
-        1,
-        a_port,
-        &[c_port],
-        &["--priority", "5", "--hold", "3000", "--inside", "300"],
-    );
-    let mut b = Vehicle::start(2, b_port, &[c_port, a_port], &["--priority", "1"]);
-    a.wait_for("waiting", PATIENCE);
-    b.wait_for("waiting", PATIENCE);
-    c.wait_for("cleared", PATIENCE);
-    a.wait_for("granted", PATIENCE);
+    let (start, _beacon) = peers_c_a_b();
+    let (c, mut a, b) = queue_behind_c(start, || {});
     b.signal("-STOP");
     let frozen = now_ms();
     let revoked = a.wait_for("revoked", PATIENCE);
@@ -227,27 +293,29 @@ fn a_grant_resting_on_a_frozen_contender_is_taken_back_within_the_watchdog() {
 }
 
 #[test]
-fn a_holder_killed_releases_the_intersection_after_the_lease() {
+fn a_holder_killed_releases_the_intersection_once_someone_else_is_heard() {
     let (a_port, b_port) = (free_port(), free_port());
     let mut a = Vehicle::start(1, a_port, &[], &["--hold", "5000"]);
     a.wait_for("granted", PATIENCE);
     let mut b = Vehicle::start(2, b_port, &[a_port], &["--inside", "300"]);
     b.wait_for("waiting", PATIENCE);
-    std::thread::sleep(Duration::from_millis(600));
+    b.expect_no("granted", Duration::from_millis(600));
     a.child.kill().expect("SIGKILL");
-    let killed = now_ms();
-    let after = b.wait_for("entered", PATIENCE).t_ms.saturating_sub(killed);
-    println!("B entered {after} ms after A was killed");
-    // The claim lapses a lease after A's last REQUEST, whatever the link does.
-    assert!(
-        (850..=3_000).contains(&after),
-        "B entered {after} ms after the kill"
-    );
+    // Alone, B cannot tell A's death from its own deafness: it keeps waiting, well past
+    // the 1 s lease.
+    b.expect_no("granted", Duration::from_secs(3));
+    // A beacon comes: B hears it, so A's silence means A is gone.
+    let beacon = bystander(&["--connect", &endpoint(b_port)]);
+    let heard = now_ms();
+    let after = b.wait_for("entered", PATIENCE).t_ms.saturating_sub(heard);
+    println!("B entered {after} ms after a beacon was started");
+    assert!(after <= 3_000, "B entered {after} ms after the beacon came");
     let steps = b.finish();
     assert!(
         steps.iter().all(|step| step.event != "revoked"),
         "{steps:?}"
     );
+    drop(beacon);
 }
 
 /// How long after a freeze a watcher still sees the frozen vehicle present: it is gone
@@ -327,6 +395,24 @@ fn router(port: u16, peers: &[u16]) -> Child {
         .expect("a router starts")
 }
 
+/// Clients of routers on `ports`, each started by `coop cross`; the beacon is a client too.
+fn clients_of(ports: &[u16]) -> (impl Fn(u32, &[&str]) -> Vehicle + use<>, Guard) {
+    let mut network = vec!["--mode".to_owned(), "client".to_owned()];
+    for port in ports {
+        network.extend(["--connect".to_owned(), endpoint(*port)]);
+    }
+    let args: Vec<&str> = network.iter().map(String::as_str).collect();
+    let beacon = bystander(&args);
+    let start = move |id: u32, extra: &[&str]| {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_coop"));
+        let id_text = id.to_string();
+        command.args(["cross", "--id", &id_text, "--site", SITE, "--no-multicast"]);
+        command.args(&network).args(extra);
+        Vehicle::spawn(id, command)
+    };
+    (start, beacon)
+}
+
 #[test]
 fn when_the_router_dies_mid_negotiation_clients_move_to_the_other_and_go_on() {
     let (r1_port, r2_port) = (free_port(), free_port());
@@ -334,48 +420,15 @@ fn when_the_router_dies_mid_negotiation_clients_move_to_the_other_and_go_on() {
     // comes up after them.
     let mut r1 = Guard(router(r1_port, &[]));
     std::thread::sleep(Duration::from_millis(500));
-    let both = [
-        "--mode",
-        "client",
-        "--connect",
-        &endpoint(r1_port),
-        "--connect",
-        &endpoint(r2_port),
-    ];
-    let client = |id: u32, extra: &[&str]| {
-        let mut command = Command::new(env!("CARGO_BIN_EXE_coop"));
-        command.args([
-            "cross",
-            "--id",
-            &id.to_string(),
-            "--site",
-            SITE,
-            "--no-multicast",
-        ]);
-        command.args(both).args(extra);
-        command
-    };
-    // As in the freeze test: C holds the intersection while A and B arrive; A's grant
-    // then rests on B. R1 dies while A holds that grant.
-    let mut c = Vehicle::spawn(3, client(3, &["--hold", "2500", "--inside", "200"]));
-    c.wait_for("granted", PATIENCE);
-    let mut a = Vehicle::spawn(
-        1,
-        client(1, &["--priority", "5", "--hold", "2000", "--inside", "300"]),
-    );
-    let mut b = Vehicle::spawn(2, client(2, &["--priority", "1", "--inside", "300"]));
-    a.wait_for("waiting", PATIENCE);
-    b.wait_for("waiting", PATIENCE);
-    let r2 = Guard(router(r2_port, &[r1_port]));
-    c.wait_for("cleared", PATIENCE);
-    a.wait_for("granted", PATIENCE);
+    let (start, _beacon) = clients_of(&[r1_port, r2_port]);
+    let mut r2 = None;
+    let (c, a, b) = queue_behind_c(start, || r2 = Some(Guard(router(r2_port, &[r1_port]))));
+    // R1 dies while A's grant rests on B.
     r1.0.kill().expect("the router killed");
     let _ = r1.0.wait();
     let a_steps = a.finish();
     let b_steps = b.finish();
     c.finish();
-    // Through R2 only: had the clients stayed cut off, each would have seen the other's
-    // claim lapse after the lease and entered (case 1 of the guarantee).
     assert!(
         time_of(&b_steps, "entered") > time_of(&a_steps, "exited"),
         "never inside together: A {a_steps:?}, B {b_steps:?}"
@@ -387,6 +440,54 @@ fn when_the_router_dies_mid_negotiation_clients_move_to_the_other_and_go_on() {
         "{a_steps:?}"
     );
     drop(r2);
+}
+
+#[test]
+fn when_the_only_router_is_down_for_three_leases_nobody_enters_and_negotiation_resumes() {
+    let port = free_port();
+    let mut router_1 = Guard(router(port, &[]));
+    std::thread::sleep(Duration::from_millis(500));
+    let (start, _beacon) = clients_of(&[port]);
+    let (c, mut a, mut b) = queue_behind_c(start, || {});
+    // The router dies while A's grant rests on B: every station is cut off from all the
+    // others, the beacon too.
+    router_1.0.kill().expect("the router killed");
+    let _ = router_1.0.wait();
+    let cut = now_ms();
+    let revoked = a.wait_for("revoked", PATIENCE);
+    assert_eq!(
+        revoked.cause.as_deref(),
+        Some("silent 2"),
+        "the grant was not used"
+    );
+    // Each sees the other's claim go silent past its lease, but hears no one else: both
+    // wait. Without the rule both would enter after about a second.
+    a.expect_no("entered", Duration::from_secs(3));
+    b.expect_no("entered", Duration::ZERO);
+    let router_2 = Guard(router(port, &[]));
+    let back = now_ms();
+    let a_steps = a.finish();
+    let b_steps = b.finish();
+    c.finish();
+    let regranted = a_steps
+        .iter()
+        .rfind(|step| step.event == "granted")
+        .expect("A granted again")
+        .t_ms;
+    println!(
+        "revoked {} ms after the cut; A granted again {} ms, entered {} ms and B entered {} ms \
+         after the router came back",
+        revoked.t_ms.saturating_sub(cut),
+        regranted.saturating_sub(back),
+        time_of(&a_steps, "entered").saturating_sub(back),
+        time_of(&b_steps, "entered").saturating_sub(back)
+    );
+    assert!(time_of(&a_steps, "entered") > back, "{a_steps:?}");
+    assert!(
+        time_of(&b_steps, "entered") > time_of(&a_steps, "exited"),
+        "never inside together: A {a_steps:?}, B {b_steps:?}"
+    );
+    drop(router_2);
 }
 
 /// Kills the process when dropped, so that a failed test leaves no router behind.
