@@ -106,12 +106,14 @@ async fn a_robot_cut_off_is_cut_off_and_no_one_collides() {
     );
     for policy in COOPERATIVE {
         let (whole, cut) = (bahnes(policy, &whole).await, bahnes(policy, &cut).await);
-        assert!(
-            cut.deliveries < whole.deliveries,
-            "{policy:?}: the cut delivered {} of {}",
-            cut.deliveries,
-            whole.deliveries
+        // Per message sent: how many messages there are depends on how the robots went.
+        let reach = |report: &RunReport| report.deliveries as f64 / report.messages as f64;
+        println!(
+            "{policy:?}: {:.3} deliveries per message with the cut, {:.3} without",
+            reach(&cut),
+            reach(&whole)
         );
+        assert!(reach(&cut) < reach(&whole), "{policy:?}: {cut:?} {whole:?}");
         assert_eq!(cut.deadlocks, 0, "{policy:?}: {cut:?}");
     }
 }
