@@ -11,7 +11,9 @@ use coop::message::ManeuverContainer;
 use coop::nalgebra::Point2;
 use coop::position::Position;
 use coop::runtime::Runtime;
-use coop::services::negotiation::{CrossingRequest, NegotiationEvent, Policy, Revocation};
+use coop::services::negotiation::{
+    CrossingRequest, NegotiationError, NegotiationEvent, Policy, Revocation,
+};
 use coop::services::station::{Station as Core, StationConfig, StationEvent};
 use coop::station::Station;
 use coop::units::Eta;
@@ -151,13 +153,18 @@ async fn negotiate(
         match phase {
             Phase::Granted { since } if now >= since + Duration::from_millis(args.hold) => {
                 vehicle.commit_crossing();
-                vehicle
-                    .entered_intersection()
-                    .map_err(|e| CliError::Usage(e.to_string()))?;
-                line("entered", None);
-                phase = Phase::Inside {
-                    until: now + Duration::from_millis(args.inside),
-                };
+                match vehicle.entered_intersection() {
+                    Ok(()) => {
+                        line("entered", None);
+                        phase = Phase::Inside {
+                            until: now + Duration::from_millis(args.inside),
+                        };
+                    }
+                    // Taken back just now (after a freeze, say; its event is on the
+                    // way): stay before the line and wait for a grant again.
+                    Err(NegotiationError::NotGranted) => phase = Phase::Waiting,
+                    Err(other) => return Err(CliError::Usage(other.to_string())),
+                }
             }
             Phase::Inside { until } if now >= until => {
                 vehicle

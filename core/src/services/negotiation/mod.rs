@@ -484,6 +484,9 @@ impl Negotiator {
     /// # Errors
     /// [`NegotiationError::NotGranted`] unless granted: the fail-safe rule.
     pub fn entered(&mut self, now: Timestamp) -> Result<(), NegotiationError> {
+        // A station that did not run for a while may hold a stale grant: the watchdog
+        // looks first (`Stalled`), so that it is not used.
+        self.advance(now);
         let own = self.own.as_mut().ok_or(NegotiationError::NotGranted)?;
         if own.status != Status::Granted {
             return Err(NegotiationError::NotGranted);

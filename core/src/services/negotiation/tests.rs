@@ -827,3 +827,20 @@ fn after_an_outage_a_waiting_station_listens_again_before_a_claim_lapses() {
     assert_eq!(order, [0, 1]);
     site.assert_exclusive(&requests, &ConflictTable::All);
 }
+
+#[test]
+fn a_grant_gone_stale_while_the_station_did_not_run_is_not_entered_on() {
+    // Granted alone, then nothing runs for 2 s (a frozen process); the first thing the
+    // thawed application does is to enter. The grant is taken back instead.
+    let mut site = Site::new(&[1], &NegotiationConfig::default());
+    site.held[0] = true;
+    site.request(0, ask(0, Direction::Straight, 1));
+    site.run_until(600);
+    assert_eq!(site.nodes[0].status(), Status::Granted);
+    assert_eq!(
+        site.nodes[0].entered(ms(2_600)),
+        Err(NegotiationError::NotGranted)
+    );
+    site.collect(0);
+    assert_eq!(revocations(&site.events[0]), [Revocation::Stalled]);
+}
