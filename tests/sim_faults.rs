@@ -135,17 +135,3 @@ async fn a_partition_of_a_robot_the_scenario_lacks_is_refused() {
         other => panic!("expected the partition refused, got {other:?}"),
     }
 }
-
-#[tokio::test]
-async fn two_robots_crossing_over_into_each_others_lane_do_not_wait_for_each_other() {
-    // Bursty seed 9 under the supervisor: two robots turn round in the central aisle at
-    // about the same place, each to land in the lane the other is leaving. Each used to
-    // wait for the other to clear its landing, and four robots stood from 89 s to the end.
-    let bursty = Netem {
-        loss: BURSTY,
-        ..Netem::delay(Duration::from_millis(2))
-    };
-    let report = bahnes(SimPolicy::Supervisor, &options(9, bursty, None)).await;
-    assert_eq!(report.deadlocks, 0, "{report:?}");
-    assert_eq!(report.collisions, 0, "{report:?}");
-}

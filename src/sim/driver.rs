@@ -630,17 +630,10 @@ const LANDING_ROOM: f64 = FOLLOWING_GAP;
 /// crosses over (2.5 m from rest at 0.5 m/s² takes some 3 s), m.
 const LANDING_ROOM_UPSTREAM: f64 = 6.0;
 
-/// A robot whose heading is within about 60° of across its lane (the cosine with the
-/// lane's heading below this) is crossing out of it, not driving along it.
-const CROSSING_OUT: f64 = 0.5;
-
 /// Whether the robot can go on crossing over to the first lane of `path` (of width
 /// `width`): no robot in that lane near where it joins it, nor coming up the lane towards
 /// it (which could reach the landing while it crosses over; standing robots included, as
-/// they may start). Robots in other lanes, such as one waiting behind it, do not count;
-/// nor does one with a higher track id that stands across that lane, waiting to cross out
-/// of it: two robots crossing over each into the other's lane would otherwise wait for
-/// each other for ever (bahnes, seed 9, bursty loss: docs/sim.md).
+/// they may start). Robots in other lanes, such as one waiting behind it, do not count.
 pub(super) fn landing_clear(path: &Path, robot: &Robot, robots: &Nearby<'_>, width: f64) -> bool {
     let Some(leg) = path.legs().first() else {
         return true;
@@ -660,14 +653,9 @@ pub(super) fn landing_clear(path: &Path, robot: &Robot, robots: &Nearby<'_>, wid
         } else {
             LANDING_ROOM
         };
-        let facing = nalgebra::Vector2::new(body.yaw.cos(), body.yaw.sin());
-        let leaving = body.speed < STILL
-            && facing.dot(&along_lane).abs() < CROSSING_OUT
-            && body.track_id > robot.track_id;
         body.track_id == robot.track_id
             || body.class != ObjectClass::Iav
             || !in_lane
-            || leaving
             || offset.norm() >= room + body.radius + robot.radius
     })
 }
