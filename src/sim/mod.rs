@@ -531,7 +531,17 @@ impl<'a, F: Fleet> Run<'a, F> {
         self.world.step(dt, &commands);
         if self.world.collisions > collisions {
             self.report.picture.incidents.extend(touching(&self.world));
-            tracing::debug!(t, "bodies touched");
+            let pairs: Vec<_> = self
+                .world
+                .contacts()
+                .iter()
+                .map(|(a, b)| {
+                    (
+                        a.track_id, a.position, a.speed, b.track_id, b.position, b.speed,
+                    )
+                })
+                .collect();
+            tracing::debug!(t, ?pairs, "bodies touched");
         }
         for index in 0..self.drivers.len() {
             self.after_step(index, record, t);
