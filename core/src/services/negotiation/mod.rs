@@ -903,6 +903,35 @@ impl Negotiator {
         }
     }
 
+    /// The claims on `intersection`, by station.
+    fn claims_at(&self, intersection: IntersectionId) -> impl Iterator<Item = (StationId, &Claim)> {
+        self.claims
+            .range((intersection, StationId(0))..=(intersection, StationId(u32::MAX)))
+            .map(|((_, station), claim)| (*station, claim))
+    }
+
+    /// The stations a grant of `maneuver` at `now` rests on: the supervisor, or every
+    /// station with a live conflicting claim.
+    fn grantors(
+        &self,
+        maneuver: &ManeuverContainer,
+        now: Timestamp,
+    ) -> impl Iterator<Item = StationId> + '_ {
+        let intersection = maneuver.id_intersection;
+        let supervisor = self.config.supervisor(intersection);
+        let table = self.config.table(intersection);
+        let maneuver = *maneuver;
+        let contenders = self
+            .claims_at(intersection)
+            .filter(move |(_, claim)| {
+                supervisor.is_none()
+                    && claim.is_live(now, &self.lapse)
+                    && table.conflicts(&maneuver, &claim.maneuver)
+            })
+            .map(|(station, _)| station);
+        supervisor.into_iter().chain(contenders)
+    }
+
     /// Grants the own request when every condition holds (see the module docs).
     fn evaluate(&mut self, now: Timestamp) {
         let Some(own) = &self.own else {
@@ -919,33 +948,20 @@ impl Negotiator {
                 .get(&(intersection, station))
                 .filter(|claim| claim.is_live(now, &self.lapse))
         };
-        // Who must have accepted: the grant rests on them.
-        let grantors: BTreeSet<StationId> = match self.config.supervisor(intersection) {
-            Some(supervisor) => [supervisor].into(),
-            None => {
-                let table = self.config.table(intersection);
-                self.claims
-                    .iter()
-                    .filter(|((i, _), claim)| {
-                        *i == intersection
-                            && claim.is_live(now, &self.lapse)
-                            && table.conflicts(&own.request.maneuver, &claim.maneuver)
-                    })
-                    .map(|((_, station), _)| *station)
-                    .collect()
-            }
-        };
-        let accepted_by_all = grantors
-            .iter()
-            .all(|station| own.answers.get(station) == Some(&true));
+        // Who must have accepted: the grant rests on them. Looked at on every message
+        // heard while waiting, so the set is collected only for a grant.
+        let accepted_by_all = self
+            .grantors(&own.request.maneuver, now)
+            .all(|station| own.answers.get(&station) == Some(&true));
         // A promise holds while the request it was given to is still claimed.
         let promised = own.promises.iter().any(|(station, request_id)| {
             live(*station).is_some_and(|claim| claim.request_id == *request_id)
         });
-        if accepted_by_all
-            && !promised
-            && let Some(own) = &mut self.own
-        {
+        if accepted_by_all && !promised {
+            let grantors: BTreeSet<StationId> = self.grantors(&own.request.maneuver, now).collect();
+            let Some(own) = &mut self.own else {
+                return;
+            };
             own.status = Status::Granted;
             own.grantors = grantors;
             let request_id = own.request_id;
