@@ -3,13 +3,12 @@
 
 use std::hint::black_box;
 
-#[path = "../tests/reference/rasn_cam.rs"]
-mod rasn_cam;
+#[path = "../tests/reference/rasn_messages.rs"]
+mod rasn_messages;
 #[path = "support/typical.rs"]
 mod typical;
 
 use coop_codecs::{Bincode, Codec, Json, Uper};
-use coop_core::message::Message;
 use criterion::{Criterion, criterion_group, criterion_main};
 use typical::typical_messages;
 
@@ -33,42 +32,34 @@ fn codecs(c: &mut Criterion) {
     }
 }
 
-/// The reference in the same run: rasn's UPER on the same ASN.1 types, for the CAM, and
-/// the round trip (encode then decode) that the target is about.
+/// The reference in the same run: rasn's UPER on the same ASN.1 types, for every message
+/// type, and the round trip (encode then decode).
 fn uper_against_rasn(c: &mut Criterion) {
-    let messages = typical_messages();
-    let Some((_, message @ Message::Cam(cam))) = messages.iter().find(|(kind, _)| *kind == "cam")
-    else {
-        panic!("no typical CAM vector");
-    };
-    let reference = rasn_cam::from_coop(cam);
-    let bytes = Uper.encode(message);
-    assert_eq!(
-        rasn::uper::encode(&reference).expect("rasn encodes"),
-        bytes,
-        "rasn and coop disagree"
-    );
+    for (kind, message) in typical_messages() {
+        let reference = rasn_messages::from_coop(&message);
+        let bytes = Uper.encode(&message);
+        assert_eq!(
+            reference.encode(),
+            bytes,
+            "rasn and coop disagree on {kind}"
+        );
 
-    let mut group = c.benchmark_group("cam/rasn-uper");
-    group.bench_function("encode", |b| {
-        b.iter(|| rasn::uper::encode(black_box(&reference)))
-    });
-    group.bench_function("decode", |b| {
-        b.iter(|| rasn::uper::decode::<rasn_cam::Cam>(black_box(&bytes)))
-    });
-    group.bench_function("round trip", |b| {
-        b.iter(|| {
-            let encoded = rasn::uper::encode(black_box(&reference)).expect("rasn encodes");
-            rasn::uper::decode::<rasn_cam::Cam>(&encoded)
-        })
-    });
-    group.finish();
+        let mut group = c.benchmark_group(format!("{kind}/rasn-uper"));
+        group.bench_function("encode", |b| b.iter(|| black_box(&reference).encode()));
+        group.bench_function("decode", |b| {
+            b.iter(|| reference.decode_like(black_box(&bytes)))
+        });
+        group.bench_function("round trip", |b| {
+            b.iter(|| reference.decode_like(&black_box(&reference).encode()))
+        });
+        group.finish();
 
-    let mut group = c.benchmark_group("cam/uper");
-    group.bench_function("round trip", |b| {
-        b.iter(|| Uper.decode(&Uper.encode(black_box(message))))
-    });
-    group.finish();
+        let mut group = c.benchmark_group(format!("{kind}/uper"));
+        group.bench_function("round trip", |b| {
+            b.iter(|| Uper.decode(&Uper.encode(black_box(&message))))
+        });
+        group.finish();
+    }
 }
 
 criterion_group!(benches, codecs, uper_against_rasn);

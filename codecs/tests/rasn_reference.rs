@@ -1,22 +1,35 @@
-//! rasn, a second independent UPER implementation, gives the same bytes for every CAM.
+//! rasn, a second independent UPER implementation, gives the same bytes for every message
+//! of every type, and decodes ours to the same values.
 
-#[path = "reference/rasn_cam.rs"]
-mod rasn_cam;
+#[path = "reference/rasn_messages.rs"]
+mod rasn_messages;
 
 use coop_codecs::{Codec, Uper};
-use coop_core::message::Message;
 use proptest::prelude::*;
 
 mod common;
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(1000))]
+    #![proptest_config(ProptestConfig::with_cases(2000))]
 
     #[test]
-    fn rasn_encodes_every_cam_to_the_same_bytes_and_decodes_ours(cam in common::cam()) {
-        let reference = rasn_cam::from_coop(&cam);
-        let bytes = Uper.encode(&Message::Cam(cam));
-        prop_assert_eq!(&rasn::uper::encode(&reference).expect("rasn encodes"), &bytes);
-        prop_assert_eq!(rasn::uper::decode::<rasn_cam::Cam>(&bytes).expect("rasn decodes"), reference);
+    fn rasn_encodes_every_message_to_the_same_bytes_and_decodes_ours(message in common::message()) {
+        let reference = rasn_messages::from_coop(&message);
+        let bytes = Uper.encode(&message);
+        prop_assert_eq!(&reference.encode(), &bytes, "{:?}", message.kind());
+        prop_assert_eq!(reference.decode_like(&bytes).expect("rasn decodes"), reference);
+    }
+}
+
+/// The golden vectors too, whose bytes asn1tools gave.
+#[test]
+fn rasn_encodes_every_golden_vector_to_its_bytes() {
+    for vector in common::vectors() {
+        assert_eq!(
+            rasn_messages::from_coop(&vector.message).encode(),
+            vector.uper,
+            "{}",
+            vector.name
+        );
     }
 }
