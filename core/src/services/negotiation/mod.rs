@@ -830,36 +830,36 @@ impl Negotiator {
         })
     }
 
+    /// For an uncommitted grant, with the watchdog on: each watched grantor and when it
+    /// counts as silent (`None`: never heard, so already).
+    fn silence_deadlines(&self) -> impl Iterator<Item = (StationId, Option<Timestamp>)> + '_ {
+        let limit = self.config.silence_limit();
+        let own = self
+            .own
+            .as_ref()
+            .filter(|own| own.status == Status::Granted && !own.committed && limit.is_some());
+        own.into_iter().flat_map(move |own| {
+            self.watched(own).map(move |station| {
+                let heard = self.heard.get(&station);
+                (station, heard.zip(limit).map(|(at, limit)| at.plus(limit)))
+            })
+        })
+    }
+
     /// When the watchdog must next look: the earliest time a watched grantor falls silent.
     fn watchdog_deadline(&self) -> Option<Timestamp> {
-        let limit = self.config.silence_limit()?;
-        let own = self.own.as_ref()?;
-        if own.status != Status::Granted || own.committed {
-            return None;
-        }
-        self.watched(own)
-            .map(|station| self.heard.get(&station).map_or(self.now, |t| t.plus(limit)))
+        self.silence_deadlines()
+            .map(|(_, silent_at)| silent_at.unwrap_or(self.now))
             .min()
     }
 
     /// Takes an uncommitted grant back when a grantor has been silent too long.
     fn watch(&mut self, now: Timestamp) {
-        let Some(limit) = self.config.silence_limit() else {
-            return;
-        };
-        let Some(own) = self.own.as_ref() else {
-            return;
-        };
-        if own.status != Status::Granted || own.committed {
-            return;
-        }
-        let silent = self.watched(own).find(|station| {
-            self.heard
-                .get(station)
-                .is_none_or(|heard| now.since(*heard) >= limit)
-        });
-        if let Some(silent) = silent {
-            self.revoke(Revocation::Silent(silent));
+        let silent = self
+            .silence_deadlines()
+            .find(|(_, silent_at)| silent_at.is_none_or(|at| now >= at));
+        if let Some((station, _)) = silent {
+            self.revoke(Revocation::Silent(station));
         }
     }
 
