@@ -84,6 +84,6 @@ fn bad_input_exits_non_zero_naming_line_and_field_after_the_good_lines() {
         "{stderr}"
     );
 
-    let output = coop(&["decode", "--codec", "cdr"], b"");
+    let output = coop(&["decode", "--codec", "per"], b"");
     assert_eq!(output.status.code(), Some(2), "a bad flag is a usage error");
 }

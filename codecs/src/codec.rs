@@ -58,7 +58,12 @@ pub trait Codec: Send + Sync {
 }
 
 /// Refuses a message of kind `found` where `expected` was asked for.
-#[cfg(any(feature = "uper", feature = "bincode", feature = "json"))]
+#[cfg(any(
+    feature = "uper",
+    feature = "bincode",
+    feature = "json",
+    feature = "cdr"
+))]
 pub(crate) fn check_expected(
     codec: CodecId,
     expected: Option<MessageKind>,
@@ -115,18 +120,21 @@ pub enum CodecId {
     Bincode,
     /// JSON.
     Json,
+    /// CDR of the ROS 2 types (`ros2/coop_msgs`).
+    Cdr,
 }
 
 impl CodecId {
     /// All codecs.
-    pub const ALL: [CodecId; 3] = [Self::Uper, Self::Bincode, Self::Json];
+    pub const ALL: [CodecId; 4] = [Self::Uper, Self::Bincode, Self::Json, Self::Cdr];
 
-    /// The short name (`uper`, `bincode`, `json`).
+    /// The short name (`uper`, `bincode`, `json`, `cdr`).
     pub const fn name(self) -> &'static str {
         match self {
             Self::Uper => "uper",
             Self::Bincode => "bincode",
             Self::Json => "json",
+            Self::Cdr => "cdr",
         }
     }
 
@@ -136,6 +144,7 @@ impl CodecId {
             Self::Uper => "application/coop+uper;v=1",
             Self::Bincode => "application/coop+bincode;v=1",
             Self::Json => "application/coop+json;v=1",
+            Self::Cdr => "application/coop+cdr;v=1",
         }
     }
 
@@ -147,12 +156,13 @@ impl CodecId {
     }
 
     /// The codec's number where a byte names it (a signed envelope's header): 1 UPER,
-    /// 2 bincode, 3 JSON.
+    /// 2 bincode, 3 JSON, 4 CDR.
     pub const fn code(self) -> u8 {
         match self {
             Self::Uper => 1,
             Self::Bincode => 2,
             Self::Json => 3,
+            Self::Cdr => 4,
         }
     }
 
@@ -170,6 +180,8 @@ impl CodecId {
             Self::Bincode => Some(&crate::Bincode),
             #[cfg(feature = "json")]
             Self::Json => Some(&crate::Json),
+            #[cfg(feature = "cdr")]
+            Self::Cdr => Some(&crate::Cdr),
             #[allow(unreachable_patterns)]
             _ => None,
         }
@@ -182,9 +194,9 @@ impl fmt::Display for CodecId {
     }
 }
 
-/// A codec name that is not `uper`, `bincode` or `json`.
+/// A codec name that is not `uper`, `bincode`, `json` or `cdr`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown codec {0:?}: expected uper, bincode or json")]
+#[error("unknown codec {0:?}: expected uper, bincode, json or cdr")]
 pub struct UnknownCodec(pub String);
 
 impl FromStr for CodecId {

@@ -31,7 +31,7 @@ impl DecodeError {
     /// The same error raised inside `component`: its field path gains that prefix.
     /// Decoders name components on the way out of an error, so that reading a valid
     /// message keeps no path at all.
-    #[cfg(feature = "uper")]
+    #[cfg(any(feature = "uper", feature = "cdr"))]
     #[cold]
     pub(crate) fn within(mut self, component: &str) -> Self {
         if let Some(field) = self.0.1.field_mut() {
@@ -39,6 +39,13 @@ impl DecodeError {
         }
         self
     }
+}
+
+/// Names the component an error came from: `read(r).map_err(within("motion"))`. The path
+/// is built on the error path only.
+#[cfg(any(feature = "uper", feature = "cdr"))]
+pub(crate) fn within(component: &'static str) -> impl FnOnce(DecodeError) -> DecodeError {
+    move |error| error.within(component)
 }
 
 /// The path of a field of a `kind` message from serde_path_to_error's path inside it
@@ -184,7 +191,7 @@ pub enum DecodeErrorKind {
     },
 }
 
-#[cfg(feature = "uper")]
+#[cfg(any(feature = "uper", feature = "cdr"))]
 impl DecodeErrorKind {
     /// The dotted path of the field at fault, for the kinds that name one.
     fn field_mut(&mut self) -> Option<&mut String> {

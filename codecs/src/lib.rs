@@ -5,6 +5,7 @@
 //! | [`Uper`] | `uper` | `application/coop+uper;v=1` | the wire default; normative module in `asn1/coop.asn` |
 //! | [`Bincode`] | `bincode` | `application/coop+bincode;v=1` | fast, Rust to Rust |
 //! | [`Json`] | `json` | `application/coop+json;v=1` | tools, logs, scripts, other languages |
+//! | [`Cdr`] | `cdr` | `application/coop+cdr;v=1` | ROS 2: the types of `ros2/coop_msgs` |
 //!
 //! The content type travels with each sample (Zenoh's `Encoding`), so a receiver decodes
 //! whatever codec a sender chose: see [`CodecId::from_content_type`].
@@ -40,6 +41,8 @@
 
 #[cfg(feature = "bincode")]
 mod bincode;
+#[cfg(feature = "cdr")]
+mod cdr;
 mod codec;
 mod error;
 #[cfg(feature = "json")]
@@ -49,6 +52,8 @@ mod uper;
 
 #[cfg(feature = "bincode")]
 pub use crate::bincode::Bincode;
+#[cfg(feature = "cdr")]
+pub use cdr::Cdr;
 pub use codec::{Codec, CodecId, UnknownCodec, decode_as};
 pub use error::{DecodeError, DecodeErrorKind};
 #[cfg(feature = "json")]

@@ -1,9 +1,10 @@
 //! The golden vectors of `tests/vectors/`: UPER hex produced by asn1tools from the JSON
-//! (see tests/interop), bincode hex pinned when the vector was made.
+//! (see tests/interop), CDR hex by rosbags from the ROS 2 types of ros2/coop_msgs, bincode
+//! hex pinned when the vector was made.
 
 mod common;
 
-use coop_codecs::{Bincode, Codec, Json, Uper};
+use coop_codecs::{Bincode, Cdr, Codec, Json, Uper};
 
 #[test]
 fn there_are_at_least_three_vectors_per_message_type() {
@@ -41,6 +42,20 @@ fn bincode_encodes_every_vector_to_its_pinned_bytes_and_decodes_them_back() {
         );
         assert_eq!(
             Bincode.decode(&v.bincode),
+            Ok(v.message.clone()),
+            "{} {}",
+            v.file,
+            v.name
+        );
+    }
+}
+
+#[test]
+fn cdr_encodes_every_vector_to_the_rosbags_bytes_and_decodes_them_back() {
+    for v in common::vectors() {
+        assert_eq!(Cdr.encode(&v.message), v.cdr, "{} {}", v.file, v.name);
+        assert_eq!(
+            Cdr.decode(&v.cdr),
             Ok(v.message.clone()),
             "{} {}",
             v.file,

@@ -3,12 +3,12 @@
 
 mod common;
 
-use coop_codecs::{Bincode, Codec, CodecId, DecodeErrorKind, Json, Uper};
+use coop_codecs::{Bincode, Cdr, Codec, CodecId, DecodeErrorKind, Json, Uper};
 use coop_core::message::{Message, MessageKind};
 use proptest::prelude::*;
 
-fn codecs() -> [&'static dyn Codec; 3] {
-    [&Uper, &Bincode, &Json]
+fn codecs() -> [&'static dyn Codec; 4] {
+    [&Uper, &Bincode, &Json, &Cdr]
 }
 
 /// The bytes of a vector in the given codec.
@@ -17,6 +17,7 @@ fn bytes_of(v: &common::Vector, codec: CodecId) -> Vec<u8> {
         CodecId::Uper => v.uper.clone(),
         CodecId::Bincode => v.bincode.clone(),
         CodecId::Json => v.json.clone(),
+        CodecId::Cdr => v.cdr.clone(),
     }
 }
 
@@ -543,4 +544,127 @@ proptest! {
             }
         }
     }
+}
+
+/// Where the body of a CDR message starts, after its encapsulation header.
+const CDR_BODY: usize = 4;
+
+#[test]
+fn cdr_takes_up_to_three_zero_bytes_of_padding_and_refuses_more() {
+    for v in common::vectors() {
+        let mut bytes = v.cdr.clone();
+        for _ in 0..3 {
+            bytes.push(0);
+            assert_eq!(Cdr.decode(&bytes), Ok(v.message.clone()), "{}", v.name);
+        }
+        bytes.push(0);
+        assert_eq!(
+            *Cdr.decode(&bytes).unwrap_err().kind(),
+            DecodeErrorKind::TrailingBytes { extra: 4 },
+            "{}",
+            v.name
+        );
+        bytes.truncate(v.cdr.len());
+        bytes.push(1);
+        assert_eq!(
+            *Cdr.decode(&bytes).unwrap_err().kind(),
+            DecodeErrorKind::TrailingBytes { extra: 1 }
+        );
+    }
+}
+
+#[test]
+fn cdr_refuses_other_encapsulations_versions_and_message_ids() {
+    let v = vector("mcm.json", "typical_request");
+    let refused = |edit: fn(&mut Vec<u8>)| {
+        let mut bytes = v.cdr.clone();
+        edit(&mut bytes);
+        Cdr.decode(&bytes).unwrap_err().kind().clone()
+    };
+    // Big-endian CDR, and XCDR2's little-endian plain encapsulation.
+    for header in [[0, 0], [0, 7]] {
+        let mut bytes = v.cdr.clone();
+        bytes[..2].copy_from_slice(&header);
+        assert!(matches!(
+            Cdr.decode(&bytes).unwrap_err().kind(),
+            DecodeErrorKind::Invalid { field, .. } if field == "encapsulation"
+        ));
+    }
+    assert_eq!(
+        refused(|b| b[CDR_BODY] = 2),
+        DecodeErrorKind::UnsupportedVersion { found: 2 }
+    );
+    assert_eq!(
+        refused(|b| b[CDR_BODY + 1] = 9),
+        DecodeErrorKind::UnknownMessageId { found: 9 }
+    );
+}
+
+#[test]
+fn cdr_refuses_a_huge_count_before_allocating() {
+    let v = vector("cpm.json", "minimal_no_objects");
+    let mut bytes = v.cdr.clone();
+    // The last field is the count of perceived_objects, zero here.
+    let at = bytes.len() - 4;
+    assert_eq!(bytes[at..], [0, 0, 0, 0]);
+    bytes[at..].copy_from_slice(&u32::MAX.to_le_bytes());
+    assert_eq!(
+        *Cdr.decode(&bytes).unwrap_err().kind(),
+        DecodeErrorKind::LengthTooLarge {
+            field: "cpm.perceived_objects.length".to_owned(),
+            length: u64::from(u32::MAX),
+            max: 128,
+            at_bit: at * 8,
+        }
+    );
+}
+
+fn cdr_error_field(file: &str, name: &str, at: usize, value: &[u8]) -> (String, DecodeErrorKind) {
+    let mut bytes = vector(file, name).cdr;
+    bytes[at..at + value.len()].copy_from_slice(value);
+    let kind = Cdr
+        .decode(&bytes)
+        .expect_err("the edited vector is refused")
+        .kind()
+        .clone();
+    let field = match &kind {
+        DecodeErrorKind::Invalid { field, .. }
+        | DecodeErrorKind::UnknownEnumValue { field, .. }
+        | DecodeErrorKind::Inconsistent { field, .. } => field.clone(),
+        other => panic!("{file} {name}: {other:?}"),
+    };
+    (field, kind)
+}
+
+#[test]
+fn cdr_refuses_values_the_model_cannot_hold_naming_the_field() {
+    // CAM: header (8 bytes of body), generation_time, station_type, a pad byte, the count of
+    // current_position, then x.
+    let x_at = CDR_BODY + 16;
+    for bad in [f64::NAN, f64::INFINITY, 10_000.001] {
+        let (field, _) = cdr_error_field("cam.json", "typical", x_at, &bad.to_le_bytes());
+        assert_eq!(field, "cam.current_position.x", "{bad}");
+    }
+    // ACK_MCM without z: ..., position (16 bytes), the destinater's type and id, the
+    // maneuver (4 bytes), then ack_mcm_response.
+    let (field, kind) = cdr_error_field("ack_mcm.json", "typical_refusal", CDR_BODY + 44, &[2]);
+    assert_eq!(field, "ack_mcm.ack_mcm_response", "{kind:?}");
+    // DENM: message_type follows the header; a TERMINATE needs a termination.
+    let (field, _) = cdr_error_field("denm.json", "typical_trigger", CDR_BODY + 8, &[4]);
+    assert_eq!(field, "denm.message_type");
+    let (field, kind) = cdr_error_field("denm.json", "typical_trigger", CDR_BODY + 8, &[3]);
+    assert_eq!(field, "denm.management_container.termination");
+    assert!(matches!(kind, DecodeErrorKind::Inconsistent { .. }));
+}
+
+#[test]
+fn cdr_rounds_quantities_off_the_wire_steps_as_the_model_does() {
+    let v = vector("cam.json", "typical");
+    let mut bytes = v.cdr.clone();
+    let x_at = CDR_BODY + 16;
+    bytes[x_at..x_at + 8].copy_from_slice(&12.345_4_f64.to_le_bytes());
+    let Ok(Message::Cam(cam)) = Cdr.decode(&bytes) else {
+        panic!("refused");
+    };
+    assert_eq!(cam.current_position.x.raw(), 12_345);
 }

@@ -8,7 +8,7 @@ mod common;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use coop_codecs::{Bincode, Codec, Json, Uper};
+use coop_codecs::{Bincode, Cdr, Codec, Json, Uper};
 
 struct Counting;
 
@@ -53,6 +53,7 @@ fn vector_bytes(file: &str, name: &str, codec: &str) -> Vec<u8> {
     match codec {
         "uper" => v.uper.clone(),
         "bincode" => v.bincode.clone(),
+        "cdr" => v.cdr.clone(),
         _ => v.json.clone(),
     }
 }
@@ -100,6 +101,18 @@ fn hostile_lengths_cannot_make_a_decoder_allocate() {
         peak < SMALL,
         "uper allocated {peak} bytes for a count of 255"
     );
+
+    // CDR: the object count of an empty CPM (its last four bytes) replaced by u32::MAX, and
+    // the largest valid CPM.
+    let mut huge = vector_bytes("cpm.json", "minimal_no_objects", "cdr");
+    let at = huge.len() - 4;
+    huge[at..].copy_from_slice(&u32::MAX.to_le_bytes());
+    assert!(Cdr.decode(&huge).is_err());
+    let full = vector_bytes("cpm.json", "128_objects_extremes", "cdr");
+    for input in [&huge, &full] {
+        let peak = peak_of(&Cdr, input);
+        assert!(peak < SMALL, "cdr allocated {peak} bytes");
+    }
 
     // JSON: allocation grows with the input, never with what it claims, and the input is
     // capped.

@@ -3,7 +3,7 @@
 
 mod common;
 
-use coop_codecs::{Bincode, Codec, Json, Uper, decode_as};
+use coop_codecs::{Bincode, Cdr, Codec, Json, Uper, decode_as};
 use coop_core::message::{Cam, Message};
 use proptest::prelude::*;
 
@@ -12,7 +12,7 @@ proptest! {
 
     #[test]
     fn every_codec_round_trips_every_message(message in common::message()) {
-        for codec in [&Uper as &dyn Codec, &Bincode, &Json] {
+        for codec in [&Uper as &dyn Codec, &Bincode, &Json, &Cdr] {
             let bytes = codec.encode(&message);
             prop_assert_eq!(codec.decode(&bytes), Ok(message.clone()), "{}", codec.id());
             prop_assert_eq!(codec.decode_expecting(&bytes, message.kind()), Ok(message.clone()));
@@ -30,7 +30,7 @@ proptest! {
 
     #[test]
     fn decode_as_gives_the_type_or_a_mismatch(message in common::message()) {
-        for codec in [&Uper as &dyn Codec, &Bincode, &Json] {
+        for codec in [&Uper as &dyn Codec, &Bincode, &Json, &Cdr] {
             let bytes = codec.encode(&message);
             let cam = decode_as::<Cam>(codec, &bytes);
             match &message {

@@ -10,7 +10,7 @@ use super::{CliError, codec_of, hex};
 
 #[derive(Debug, Args)]
 pub(super) struct ConvertArgs {
-    /// The wire codec: uper, bincode or json.
+    /// The wire codec: uper, bincode, json or cdr.
     #[arg(long, default_value = "uper")]
     codec: CodecId,
     /// One message as raw bytes instead of hex lines (`encode` writes them, `decode` reads them).

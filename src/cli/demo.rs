@@ -174,7 +174,13 @@ mod tests {
         super::run(&mut out).unwrap();
         let text = String::from_utf8(out).unwrap();
         let rows: Vec<&str> = text.lines().filter(|line| line.contains(" ok ")).collect();
-        assert_eq!(rows.len(), 15, "{text}");
+        // Five messages in each codec of the build.
+        let codecs = coop::codec::CodecId::ALL
+            .iter()
+            .filter(|id| id.codec().is_some())
+            .count();
+        assert!(codecs >= 1);
+        assert_eq!(rows.len(), 5 * codecs, "{text}");
         assert!(
             !text.contains("DIFFERS") && !text.contains("ERROR"),
             "{text}"

@@ -20,7 +20,7 @@ pub(super) struct PubArgs {
     /// The message as JSON (its "type" may be left out), or `-` to read it from stdin.
     #[arg(long)]
     json: String,
-    /// The wire codec: uper, bincode or json.
+    /// The wire codec: uper, bincode, json or cdr.
     #[arg(long, default_value = "uper")]
     codec: CodecId,
     /// How many times to publish it.

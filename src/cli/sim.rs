@@ -63,7 +63,7 @@ pub(super) struct SimArgs {
     /// The longest a run may last, simulated seconds.
     #[arg(long, default_value_t = 120)]
     duration: u64,
-    /// The wire codec: uper, bincode or json.
+    /// The wire codec: uper, bincode, json or cdr.
     #[arg(long, default_value = "uper")]
     codec: CodecId,
     /// Where `report.json` goes.

@@ -16,19 +16,16 @@
 
 import argparse
 import json
-import pathlib
 import random
 import re
-import subprocess
 import sys
 
 import asn1tools
 
 import coop_asn1
+from coop_cli import ROOT, VECTORS, load_vectors, run_coop
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
 MODULE = ROOT / "codecs" / "asn1" / "coop.asn"
-VECTORS = ROOT / "codecs" / "tests" / "vectors"
 KINDS = ["cam", "denm", "cpm", "mcm", "ack_mcm"]
 RANDOM_PER_TYPE = 400
 
@@ -40,16 +37,6 @@ def fail(what):
     print("FAIL", what, file=sys.stderr)
 
 
-def run_coop(coop, args, lines):
-    result = subprocess.run([coop, *args], input="".join(line + "\n" for line in lines),
-                            capture_output=True, text=True, check=False)
-    return result.returncode, result.stdout.splitlines(), result.stderr
-
-
-def load_vectors():
-    for path in sorted(VECTORS.glob("*.json")):
-        for vector in json.loads(path.read_text()):
-            yield path, vector
 
 
 def check_vectors(spec, coop):

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Interop tests against implementations written by others — asn1tools for UPER, the Python
-# eclipse-zenoh peer for the wire, ETSI's CAM modules for the size of a real CAM — from a
-# virtual environment this script creates itself from pinned versions
-# (tests/interop/requirements*.txt).
+# eclipse-zenoh peer for the wire, ETSI's CAM modules for the size of a real CAM, rosbags for
+# ROS 2's CDR of ros2/coop_msgs — from a virtual environment this script creates itself from
+# pinned versions (tests/interop/requirements*.txt).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
@@ -24,3 +24,4 @@ coop="${CARGO_TARGET_DIR:-$root/target}/debug/coop"
 "$venv/bin/python" "$here/asn1_interop.py" check --coop "$coop"
 "$venv/bin/python" "$here/zenoh_interop.py" --coop "$coop"
 "$venv/bin/python" "$here/etsi_cam.py" check
+"$venv/bin/python" "$here/ros2_cdr.py" check --coop "$coop"

@@ -2,6 +2,7 @@
 
 use coop_core::{Bounded, RangeError};
 
+pub(crate) use crate::error::within;
 use crate::{CodecId, DecodeError, DecodeErrorKind};
 
 /// Bits needed for a constrained whole number in `min..=max` (X.691 §11.5.7, unaligned):
@@ -70,12 +71,6 @@ impl<'a> BitWriter<'a> {
         let bytes = self.used.div_ceil(8) as usize;
         self.out.extend_from_slice(&self.acc.to_be_bytes()[..bytes]);
     }
-}
-
-/// Names the component an error came from: `read(r).map_err(within("motion"))`. The path
-/// is built on the error path only.
-pub(crate) fn within(component: &'static str) -> impl FnOnce(DecodeError) -> DecodeError {
-    move |error| error.within(component)
 }
 
 /// Reads bits from a byte slice.

@@ -23,6 +23,8 @@ pub struct Vector {
     pub json: Vec<u8>,
     pub uper: Vec<u8>,
     pub bincode: Vec<u8>,
+    /// CDR of the ROS 2 types, as rosbags serialises them (tests/interop/ros2_cdr.py).
+    pub cdr: Vec<u8>,
 }
 
 const FILES: [(&str, &str); 5] = [
@@ -63,6 +65,7 @@ fn parse_vectors() -> Vec<Vector> {
                 json,
                 uper: hex(entry["uper"].as_str().expect("uper hex")),
                 bincode: hex(entry["bincode"].as_str().expect("bincode hex")),
+                cdr: hex(entry["cdr"].as_str().expect("cdr hex")),
             });
         }
     }
