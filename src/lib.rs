@@ -5,7 +5,7 @@
 //! The five messages of the paper — CAM (awareness), DENM (alerts), CPM (perception), MCM
 //! (maneuver requests) and ACK_MCM (answers) — as Rust types ([`Cam`], [`Denm`], [`Cpm`],
 //! [`Mcm`], [`AckMcm`]), and the codecs that put them on the wire ([`codec`]): UPER of a
-//! normative ASN.1 module, bincode and JSON.
+//! normative ASN.1 module, bincode, JSON, and CDR of the messages as ROS 2 types.
 //!
 //! ```
 //! use coop::codec::{Codec, Uper};
@@ -45,6 +45,8 @@ pub use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
 pub use coop_core::{Bounded, RangeError, codes, ids, keys, nalgebra, position, units};
 
 pub mod receive;
+#[cfg(feature = "zenoh")]
+pub mod ros2;
 pub mod runtime;
 #[cfg(feature = "zenoh")]
 pub mod secure_options;
@@ -72,7 +74,7 @@ pub mod message {
     };
 }
 
-/// Codecs: UPER, bincode and JSON behind one trait.
+/// Codecs: UPER, bincode, JSON and ROS 2 CDR behind one trait.
 pub mod codec {
     pub use coop_codecs::*;
 }

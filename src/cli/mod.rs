@@ -15,6 +15,8 @@ mod net;
 mod pki;
 #[cfg(feature = "zenoh")]
 mod publish;
+#[cfg(feature = "zenoh")]
+mod ros2;
 mod sim;
 #[cfg(feature = "zenoh")]
 mod spy;
@@ -62,6 +64,9 @@ enum Command {
     /// put only on its own keys.
     #[cfg(feature = "zenoh")]
     Acl(acl::AclArgs),
+    /// ROS 2: the site's messages on ROS 2 topics as rmw_zenoh lays them out (docs/ros2.md).
+    #[cfg(feature = "zenoh")]
+    Ros2(ros2::Ros2Args),
 }
 
 /// Errors that end a command.
@@ -97,6 +102,10 @@ enum CliError {
     /// The transport failed.
     #[error("{0}")]
     Transport(#[from] coop::transport::TransportError),
+    /// The ROS 2 bridge could not start.
+    #[cfg(feature = "zenoh")]
+    #[error("{0}")]
+    Bridge(#[from] coop::ros2::BridgeError),
     /// The simulation could not run.
     #[error("sim: {0}")]
     Sim(String),
@@ -130,6 +139,8 @@ pub(crate) fn main() -> ExitCode {
         Command::Pki(args) => pki::run(args, io::stdout().lock()),
         #[cfg(feature = "zenoh")]
         Command::Acl(args) => acl::run(args, io::stdout().lock()),
+        #[cfg(feature = "zenoh")]
+        Command::Ros2(args) => ros2::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -77,6 +77,19 @@ impl NetworkArgs {
     }
 }
 
+/// A `--timeout` in seconds: positive and finite, or absent.
+pub(super) fn timeout(secs: Option<f64>) -> Result<Option<std::time::Duration>, CliError> {
+    match secs {
+        Some(secs) if secs > 0.0 && secs.is_finite() => {
+            Ok(Some(std::time::Duration::from_secs_f64(secs)))
+        }
+        Some(secs) => Err(CliError::Usage(format!(
+            "--timeout {secs}: a positive number"
+        ))),
+        None => Ok(None),
+    }
+}
+
 /// The runtime of the network commands: Zenoh needs a multi-threaded one.
 pub(super) fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread()

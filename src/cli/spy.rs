@@ -19,7 +19,7 @@ use serde_json::json;
 use tokio::sync::mpsc;
 
 use super::CliError;
-use super::net::{NetworkArgs, Role, clock_time, runtime, unix_now};
+use super::net::{NetworkArgs, Role, clock_time, runtime, timeout, unix_now};
 use super::summary::summary;
 
 #[derive(Debug, Args)]
@@ -64,15 +64,7 @@ pub(super) fn run(args: &SpyArgs) -> Result<(), CliError> {
         (None, Some(site)) => format!("{}/{site}/**", coop::keys::PREFIX),
         (None, None) => format!("{}/**", coop::keys::PREFIX),
     };
-    let timeout = match args.timeout {
-        Some(secs) if secs > 0.0 && secs.is_finite() => Some(Duration::from_secs_f64(secs)),
-        Some(secs) => {
-            return Err(CliError::Usage(format!(
-                "--timeout {secs}: a positive number"
-            )));
-        }
-        None => None,
-    };
+    let timeout = timeout(args.timeout)?;
     // With --secure: only what the roster's stations signed is shown; the rest is refused
     // with the reason.
     let security = args.network.security(Role::Listener)?;

@@ -1,8 +1,11 @@
-"""What the interop scripts share: the repository's golden vectors and a way to run coop."""
+"""What the interop scripts share: the repository's golden vectors, a way to run coop, a
+free loopback port and a record of failed checks."""
 
 import json
 import pathlib
+import socket
 import subprocess
+import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 VECTORS = ROOT / "codecs" / "tests" / "vectors"
@@ -20,3 +23,22 @@ def load_vectors():
     for path in sorted(VECTORS.glob("*.json")):
         for vector in json.loads(path.read_text()):
             yield path, vector
+
+
+def free_port():
+    """A loopback port nobody listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# The checks that failed in this process, each printed as it fails.
+failures = []
+
+
+def check(condition, what):
+    """Records `what` as a failure unless `condition` holds; gives the condition."""
+    if not condition:
+        failures.append(what)
+        print("FAIL", what, file=sys.stderr)
+    return condition

@@ -25,3 +25,4 @@ coop="${CARGO_TARGET_DIR:-$root/target}/debug/coop"
 "$venv/bin/python" "$here/zenoh_interop.py" --coop "$coop"
 "$venv/bin/python" "$here/etsi_cam.py" check
 "$venv/bin/python" "$here/ros2_cdr.py" check --coop "$coop"
+"$venv/bin/python" "$here/ros2_zenoh.py" --coop "$coop"

@@ -20,7 +20,6 @@ import argparse
 import json
 import pathlib
 import queue
-import socket
 import subprocess
 import sys
 import time
@@ -29,6 +28,7 @@ import asn1tools
 import zenoh
 
 import coop_asn1
+from coop_cli import check, failures, free_port
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 MODULE = ROOT / "codecs" / "asn1" / "coop.asn"
@@ -45,22 +45,6 @@ QOS = {
     "cam": (zenoh.Priority.DATA, False),
     "cpm": (zenoh.Priority.DATA, False),
 }
-
-failures = []
-
-
-def check(condition, what):
-    if not condition:
-        failures.append(what)
-        print("FAIL", what, file=sys.stderr)
-    return condition
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 def key_of(message):
     """The key table of docs/keys.md, written out independently of coop's own code."""
