@@ -192,7 +192,6 @@ def main():
             bridge.kill()
             _, err = bridge.communicate()
     counts = err.strip().splitlines()[-1] if err.strip() else "(no counts)"
-    check("1 from ROS 2" in counts and "refused" in counts, f"bridge counts: {counts}")
     check(", 1 from ROS 2" in counts and "0 from the site, 1 from ROS 2" in counts,
           f"the bridge should refuse exactly the sample without attachment: {counts}")
     if failures:

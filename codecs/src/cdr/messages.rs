@@ -5,7 +5,7 @@
 //! Encoders destructure their message without `..`, so a field added to the model does not
 //! compile until the ROS type carries it.
 
-use super::stream::{CdrReader, CdrWriter, error, widened_u8, widened_u32};
+use super::stream::{CdrReader, CdrWriter, error};
 use crate::error::within;
 use crate::{DecodeError, DecodeErrorKind};
 use coop_core::codes::{
@@ -240,7 +240,8 @@ fn read_management(
     let station_type = read_station_type(r).map_err(within("station_type"))?;
     let detection_time = Timestamp::from_millis(r.u64("detection_time")?);
     let distance = r.si("distance", Distance::from_metres)?;
-    let validity_duration: ValidityDuration = r.bounded("validity_duration", widened_u32)?;
+    let validity_duration = r.u32("validity_duration")?;
+    let validity_duration: ValidityDuration = r.in_range("validity_duration", validity_duration)?;
     let action_id = ActionId {
         originating_station_id: r.u32("action_id.originating_station_id")?.into(),
         sequence_number: r.u16("action_id.sequence_number")?.into(),
@@ -266,10 +267,13 @@ fn read_management(
 }
 
 fn read_situation(r: &mut CdrReader<'_>) -> Result<SituationContainer, DecodeError> {
+    let cause_code = CauseCode::from_code(r.u8("cause_code.value")?);
+    let sub_cause_code = SubCauseCode::from_code(r.u8("sub_cause_code.value")?);
+    let information_quality = r.u8("information_quality")?;
     Ok(SituationContainer {
-        cause_code: CauseCode::from_code(r.u8("cause_code.value")?),
-        sub_cause_code: SubCauseCode::from_code(r.u8("sub_cause_code.value")?),
-        information_quality: r.bounded("information_quality", widened_u8)?,
+        cause_code,
+        sub_cause_code,
+        information_quality: r.in_range("information_quality", information_quality)?,
     })
 }
 

@@ -149,22 +149,21 @@ impl<'a> CdrReader<'a> {
         self.take(field).map(f64::from_le_bytes)
     }
 
-    /// An integer field whose wire range is narrower than its CDR type.
-    pub(super) fn bounded<T: Bounded>(
-        &mut self,
+    /// The integer just read, `value`, as a field whose wire range is narrower than its CDR
+    /// type.
+    pub(super) fn in_range<T: Bounded>(
+        &self,
         field: &'static str,
-        read: fn(&mut Self, &'static str) -> Result<u64, DecodeError>,
+        value: impl Into<i64>,
     ) -> Result<T, DecodeError> {
-        let value = read(self, field)?;
-        let at_bit = Self::at_bit(self.last);
-        let value = i64::try_from(value).unwrap_or(i64::MAX);
+        let value = value.into();
         T::from_wire(value).map_err(|_| {
             error(DecodeErrorKind::OutOfRange {
                 field: field.to_owned(),
                 value,
                 min: T::MIN,
                 max: T::MAX,
-                at_bit,
+                at_bit: Self::at_bit(self.last),
             })
         })
     }
@@ -222,16 +221,6 @@ impl<'a> CdrReader<'a> {
             Err(error(DecodeErrorKind::TrailingBytes { extra: rest.len() }))
         }
     }
-}
-
-/// An unsigned CDR integer widened, for [`CdrReader::bounded`].
-pub(super) fn widened_u8(r: &mut CdrReader<'_>, field: &'static str) -> Result<u64, DecodeError> {
-    r.u8(field).map(u64::from)
-}
-
-/// See [`widened_u8`].
-pub(super) fn widened_u32(r: &mut CdrReader<'_>, field: &'static str) -> Result<u64, DecodeError> {
-    r.u32(field).map(u64::from)
 }
 
 #[cold]
