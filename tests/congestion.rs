@@ -5,9 +5,15 @@
 //! trips between A and B must stay within the negotiation's budget, one retransmit
 //! interval (100 ms), and the link must stay up.
 //!
+//! A sends each MCM again every 100 ms until it is answered, as the negotiator does: the
+//! product's MCMs may be dropped on a full queue, and the protocol, not the transport,
+//! recovers them. A round trip is timed from the first send.
+//!
 //! The budget is a property of the optimised build: `.ci/run` runs this test with
 //! `--release` too. Unoptimised, every sample costs the receiver several times more, and
-//! the test checks only that every answer comes and that no link closes.
+//! how far the answers lag depends on how busy the machine is (a p99 of 1.3 s with both
+//! cores loaded, 0.3 s without); the test then checks only that every answer comes and
+//! that no link closes.
 
 mod support;
 
@@ -25,17 +31,9 @@ use support::*;
 
 /// The negotiation's budget for an answer: a REQUEST is sent again after this long.
 const BUDGET: Duration = Duration::from_millis(100);
-/// Unoptimised, an answer must still come well within the lease (1 s).
-const DEBUG_BOUND: Duration = Duration::from_millis(800);
 
-/// What the build must meet.
-fn bound() -> Duration {
-    if cfg!(debug_assertions) {
-        DEBUG_BOUND
-    } else {
-        BUDGET
-    }
-}
+/// Whether the build must answer within the budget (see the module docs).
+const TIMED: bool = !cfg!(debug_assertions);
 
 /// The largest CPM of the golden vectors (128 objects).
 fn big_cpm(station: u32) -> Message {
@@ -51,35 +49,60 @@ fn big_cpm(station: u32) -> Message {
         .expect("a valid CPM")
 }
 
-/// One MCM from A answered by B: the time until A has the ACK_MCM.
-async fn round_trip(a: &Station, acks: &mut Subscription<AckMcm>, request: u16) -> Duration {
+/// One MCM from A answered by B, sent again every [`BUDGET`] until it is: the time from
+/// the first send until A has the ACK_MCM.
+async fn round_trip(a: &Station, acks: &mut Subscription<AckMcm>, request: u16) -> RoundTrip {
     let start = Instant::now();
-    a.publish(&Message::Mcm(mcm(1, 1, request)))
-        .expect("publish");
+    let mcm = Message::Mcm(mcm(1, 1, request));
+    a.publish(&mcm).expect("publish");
+    let mut resent = 0;
+    let mut resend = tokio::time::interval_at((start + BUDGET).into(), BUDGET);
     within("the answer", async {
         loop {
-            let ack = acks.recv().await.expect("subscription open");
-            if ack.message.request_id.0 == request {
-                break;
+            tokio::select! {
+                ack = acks.recv() => {
+                    // Answers to copies of earlier requests are skipped.
+                    if ack.expect("subscription open").message.request_id.0 == request {
+                        break;
+                    }
+                }
+                _ = resend.tick() => {
+                    a.publish(&mcm).expect("publish");
+                    resent += 1;
+                }
             }
         }
     })
     .await;
-    start.elapsed()
+    RoundTrip {
+        time: start.elapsed(),
+        resent,
+    }
 }
 
-fn percentile(sorted: &[Duration], p: f64) -> Duration {
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct RoundTrip {
+    time: Duration,
+    /// How many times the MCM was sent again before the answer came.
+    resent: u32,
+}
+
+fn percentile(sorted: &[RoundTrip], p: f64) -> Duration {
     let index = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[index]
+    sorted[index].time
 }
 
-/// `count` round trips at 10 Hz; sorted.
+fn resent(trips: &[RoundTrip]) -> u32 {
+    trips.iter().map(|trip| trip.resent).sum()
+}
+
+/// `count` round trips at 10 Hz; sorted by time.
 async fn round_trips(
     a: &Station,
     acks: &mut Subscription<AckMcm>,
     first: u16,
     count: u16,
-) -> Vec<Duration> {
+) -> Vec<RoundTrip> {
     let mut times = Vec::new();
     let mut ticks = tokio::time::interval(Duration::from_millis(100));
     for request in first..first + count {
@@ -108,6 +131,7 @@ async fn a_cpm_flood_and_stalled_subscribers_leave_mcm_round_trips_within_budget
         .await
         .expect("B");
     let mut acks = a.subscribe::<AckMcm>(Scope::Site).expect("subscribe");
+    let mut presence = a.watch_presence().expect("watch");
     let mut requests = b.subscribe::<Mcm>(Scope::Site).expect("subscribe");
     // B's application never reads its awareness.
     let unread = b.subscribe::<Cpm>(Scope::Site).expect("subscribe");
@@ -125,34 +149,33 @@ async fn a_cpm_flood_and_stalled_subscribers_leave_mcm_round_trips_within_budget
     // buffers fill and the others' queues towards it with them. (A callback that blocks
     // in this process would block Zenoh's reception threads, which the process's sessions
     // share: not a fault of one peer.)
-    let mut spy = std::process::Command::new(env!("CARGO_BIN_EXE_coop"))
-        .args([
-            "spy",
-            "--site",
-            SITE,
-            "--no-multicast",
-            "--listen",
-            &endpoint(s_port),
-        ])
-        .args([
-            "--connect",
-            &endpoint(a_port),
-            "--connect",
-            &endpoint(b_port),
-        ])
-        .stdout(std::process::Stdio::null())
-        .spawn()
-        .expect("the spy starts");
+    let spy = Guard(
+        std::process::Command::new(env!("CARGO_BIN_EXE_coop"))
+            .args([
+                "spy",
+                "--site",
+                SITE,
+                "--no-multicast",
+                "--listen",
+                &endpoint(s_port),
+            ])
+            .args([
+                "--connect",
+                &endpoint(a_port),
+                "--connect",
+                &endpoint(b_port),
+            ])
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .expect("the spy starts"),
+    );
     let _ready = barrier(&[a.clone(), b.clone()]).await;
     tokio::time::sleep(Duration::from_millis(1500)).await;
-    let freeze = |signal: &str| {
-        let status = std::process::Command::new("kill")
-            .args([signal, &spy.id().to_string()])
-            .status()
-            .expect("kill runs");
-        assert!(status.success(), "kill {signal}");
-    };
-    freeze("-STOP");
+    let status = std::process::Command::new("kill")
+        .args(["-STOP", &spy.0.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(status.success(), "the spy freezes");
 
     let quiet = round_trips(&a, &mut acks, 1, 20).await;
 
@@ -180,13 +203,15 @@ async fn a_cpm_flood_and_stalled_subscribers_leave_mcm_round_trips_within_budget
 
     println!(
         "quiet: p50 {:?}, p99 {:?}; under a flood of {sent} CPMs ({} bytes each in UPER): \
-         p50 {:?}, p99 {:?}, max {:?}; B's unread CPM subscription overflowed {} times",
+         p50 {:?}, p99 {:?}, max {:?}, {} MCMs sent again; B's unread CPM subscription \
+         overflowed {} times",
         percentile(&quiet, 0.5),
         percentile(&quiet, 0.99),
         coop::codec::Uper.encode(&big_cpm(1)).len(),
         percentile(&loaded, 0.5),
         percentile(&loaded, 0.99),
-        loaded[loaded.len() - 1],
+        loaded[loaded.len() - 1].time,
+        resent(&quiet) + resent(&loaded),
         b.stats().overflowed,
     );
     assert!(sent > 10_000, "a flood: {sent} CPMs");
@@ -194,17 +219,24 @@ async fn a_cpm_flood_and_stalled_subscribers_leave_mcm_round_trips_within_budget
         b.stats().overflowed > 0,
         "B's unread subscription filled up"
     );
-    assert!(
-        percentile(&loaded, 0.99) <= bound(),
-        "p99 {:?} under the flood (bound {:?})",
-        percentile(&loaded, 0.99),
-        bound()
-    );
-    // The link is still up: a round trip after the flood, within the bound too.
-    assert!(round_trip(&a, &mut acks, 1000).await <= bound());
-    freeze("-CONT");
-    let _ = spy.kill();
-    let _ = spy.wait();
+    if TIMED {
+        assert!(
+            percentile(&loaded, 0.99) <= BUDGET,
+            "p99 {:?} under the flood (budget {BUDGET:?})",
+            percentile(&loaded, 0.99),
+        );
+    }
+    // The link stayed up: A never saw B leave, and a round trip after the flood is answered
+    // (within the budget too).
+    while let Some(change) = presence.try_recv() {
+        assert!(
+            change.alive || change.station != StationId(2),
+            "A lost sight of B: the link closed"
+        );
+    }
+    let after = round_trip(&a, &mut acks, 1000).await;
+    assert!(!TIMED || after.time <= BUDGET, "after the flood: {after:?}");
+    drop(spy);
     drop(unread);
     responder.abort();
     a.close().await.expect("close A");

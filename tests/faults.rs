@@ -14,7 +14,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use support::{SITE, endpoint, free_port};
+use support::{Guard, SITE, endpoint, free_port};
 
 /// One line of a vehicle's output.
 #[derive(Debug, Clone)]
@@ -488,14 +488,4 @@ fn when_the_only_router_is_down_for_three_leases_nobody_enters_and_negotiation_r
         "never inside together: A {a_steps:?}, B {b_steps:?}"
     );
     drop(router_2);
-}
-
-/// Kills the process when dropped, so that a failed test leaves no router behind.
-struct Guard(Child);
-
-impl Drop for Guard {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }

@@ -39,6 +39,17 @@ pub(crate) fn endpoint(port: u16) -> String {
     format!("tcp/127.0.0.1:{port}")
 }
 
+/// Kills the child process when dropped, so that a failed test leaves none behind
+/// (SIGKILL ends a stopped process too).
+pub(crate) struct Guard(pub(crate) std::process::Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Awaits `future`, failing the test after [`PATIENCE`].
 pub(crate) async fn within<T>(what: &str, future: impl Future<Output = T>) -> T {
     tokio::time::timeout(PATIENCE, future)
