@@ -1,6 +1,7 @@
 //! The ROS 2 bridge between real Zenoh peers on 127.0.0.1: a station's messages arrive on
 //! the ROS 2 topic keys in CDR with rmw_zenoh's attachment, and with `from_ros` a ROS 2
-//! publisher's messages reach the station; samples without the attachment are refused.
+//! publisher's messages reach the station; samples without the attachment are refused, and
+//! so is what another bridge mirrored.
 //! (tests/interop/ros2_zenoh.py checks the same against rmw_zenoh's layout read
 //! independently, from Python.)
 
@@ -12,7 +13,7 @@ use coop::codec::{Cdr, Codec, CodecId};
 use coop::keys::{Scope, Site};
 use coop::ros2::layout::{Attachment, EntityKind, NODE_NAME, Node, gid};
 use coop::ros2::{Bridge, BridgeConfig, RosTopics};
-use coop::station::Station;
+use coop::station::{Received, Station, Subscription};
 use coop::transport::zenoh::{ZenohConfig, ZenohTransport};
 use coop::{Mcm, Message, MessageKind};
 use support::*;
@@ -27,22 +28,60 @@ async fn open(listen: &[String], connect: &[String]) -> ZenohTransport {
         .expect("a peer opens")
 }
 
+fn topics() -> RosTopics {
+    RosTopics::new(DOMAIN, "/coop/test_site").expect("a ROS 2 namespace")
+}
+
+fn config(from_ros: bool) -> BridgeConfig {
+    BridgeConfig {
+        site: Site::new(SITE).expect("site"),
+        topics: topics(),
+        from_ros,
+        codec: CodecId::Uper,
+        tiling: None,
+    }
+}
+
+async fn station(id: u32, port: u16) -> Station {
+    Station::builder(SITE, coop::ids::StationId(id))
+        .zenoh(ZenohConfig::local_peer(&[], &[endpoint(port)]))
+        .build()
+        .await
+        .expect("a station")
+}
+
+/// `request` published by a ROS 2 node, as rmw_zenoh would, and received by the station.
+async fn from_ros(
+    ros: &ZenohTransport,
+    station: &mut Subscription<Mcm>,
+    request: &Mcm,
+) -> Received<Mcm> {
+    let attachment = Attachment {
+        sequence_number: 1,
+        source_timestamp: 0,
+        source_gid: [7; 16],
+    };
+    ros.session()
+        .put(
+            topics().data_key(MessageKind::Mcm),
+            Cdr.encode(&Message::Mcm(request.clone())),
+        )
+        .attachment(attachment.encode().to_vec())
+        .wait()
+        .expect("put");
+    let received = within("the MCM from ROS 2", station.recv())
+        .await
+        .expect("a message");
+    assert_eq!(&received.message, request);
+    received
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_station_is_seen_on_ros_2_topics_and_a_ros_2_publisher_reaches_it() {
     let port = free_port();
     let bridge_peer = open(&[endpoint(port)], &[]).await;
-    let topics = RosTopics::new(DOMAIN, "/coop/test_site").expect("a ROS 2 namespace");
-    let bridge = Bridge::start(
-        bridge_peer.session(),
-        BridgeConfig {
-            site: Site::new(SITE).expect("site"),
-            topics: topics.clone(),
-            from_ros: true,
-            codec: CodecId::Uper,
-            tiling: None,
-        },
-    )
-    .expect("the bridge starts");
+    let topics = topics();
+    let bridge = Bridge::start(bridge_peer.session(), config(true)).expect("the bridge starts");
     // The ROS 2 side: a plain Zenoh peer that reads and writes the ROS 2 keys.
     let ros = open(&[], &[endpoint(port)]).await;
     let (seen, mut ros_samples) = mpsc::unbounded_channel();
@@ -55,11 +94,7 @@ async fn a_station_is_seen_on_ros_2_topics_and_a_ros_2_publisher_reaches_it() {
         })
         .wait()
         .expect("subscribe");
-    let station = Station::builder(SITE, coop::ids::StationId(21))
-        .zenoh(ZenohConfig::local_peer(&[], &[endpoint(port)]))
-        .build()
-        .await
-        .expect("a station");
+    let station = station(21, port).await;
     let mut mcms = station.subscribe::<Mcm>(Scope::Site).expect("subscribe");
     tokio::time::sleep(Duration::from_secs(1)).await;
 
@@ -103,20 +138,7 @@ async fn a_station_is_seen_on_ros_2_topics_and_a_ros_2_publisher_reaches_it() {
         .put(key.clone(), payload.clone())
         .wait()
         .expect("put");
-    let attachment = Attachment {
-        sequence_number: 1,
-        source_timestamp: 0,
-        source_gid: [7; 16],
-    };
-    ros.session()
-        .put(key, payload)
-        .attachment(attachment.encode().to_vec())
-        .wait()
-        .expect("put");
-    let received = within("the MCM from ROS 2", mcms.recv())
-        .await
-        .expect("a message");
-    assert_eq!(received.message, request);
+    let received = from_ros(&ros, &mut mcms, &request).await;
     assert_eq!(received.codec, CodecId::Uper);
     tokio::time::sleep(Duration::from_millis(300)).await;
     let counts = bridge.counts();
@@ -126,5 +148,31 @@ async fn a_station_is_seen_on_ros_2_topics_and_a_ros_2_publisher_reaches_it() {
     // The bridge hears its own forward on the site only from its own session, which it
     // ignores: the MCM is not mirrored back to ROS 2.
     assert_eq!(counts.refused_from_site, 0, "{counts:?}");
+    assert_eq!(counts.from_bridges, 0, "{counts:?}");
     assert!(mcms.try_recv().is_none(), "exactly one MCM");
+}
+
+/// Two bridges of one site in one domain, one forwarding from ROS 2: the other mirrors the
+/// forwarded message back to ROS 2, and that copy, a coop bridge's, is not forwarded again.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_bridge_does_not_forward_what_another_bridge_mirrored() {
+    let port = free_port();
+    let forwarding_peer = open(&[endpoint(port)], &[]).await;
+    let forwarding = Bridge::start(forwarding_peer.session(), config(true)).expect("starts");
+    let mirroring_peer = open(&[], &[endpoint(port)]).await;
+    let mirroring = Bridge::start(mirroring_peer.session(), config(false)).expect("starts");
+    let ros = open(&[], &[endpoint(port)]).await;
+    let station = station(22, port).await;
+    let mut mcms = station.subscribe::<Mcm>(Scope::Site).expect("subscribe");
+    tokio::time::sleep(Duration::from_secs(1)).await;
+
+    from_ros(&ros, &mut mcms, &mcm(41, 2, 10)).await;
+    // Long enough for a loop to go round many times.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert!(mcms.try_recv().is_none(), "the MCM came back");
+    let (forwarded, mirrored) = (forwarding.counts(), mirroring.counts());
+    assert_eq!(mirrored.to_ros, 1, "{mirrored:?}");
+    assert_eq!(forwarded.from_ros, 1, "{forwarded:?}");
+    assert_eq!(forwarded.from_bridges, 1, "{forwarded:?}");
+    assert_eq!(forwarded.refused_from_ros, 0, "{forwarded:?}");
 }

@@ -37,8 +37,9 @@ struct BridgeArgs {
     /// /mcm and /ack_mcm.
     #[arg(long)]
     namespace: Option<String>,
-    /// Also forward what ROS 2 nodes publish on those topics to the site. Run at most one
-    /// bridge with --from-ros per site and domain.
+    /// Also forward what ROS 2 nodes publish on those topics to the site (not what coop
+    /// bridges publish there). Two bridges with --from-ros in one domain would each forward
+    /// every ROS 2 message: run one.
     #[arg(long)]
     from_ros: bool,
     /// The codec of what --from-ros forwards: uper, bincode, json or cdr.
@@ -125,8 +126,13 @@ fn run_bridge(args: &BridgeArgs) -> Result<(), CliError> {
         }
         let counts = bridge.counts();
         eprintln!(
-            "coop ros2 bridge: {} to ROS 2, {} from ROS 2; refused {} from the site, {} from ROS 2",
-            counts.to_ros, counts.from_ros, counts.refused_from_site, counts.refused_from_ros
+            "coop ros2 bridge: {} to ROS 2, {} from ROS 2; refused {} from the site, {} from ROS 2; \
+             {} from other coop bridges not forwarded",
+            counts.to_ros,
+            counts.from_ros,
+            counts.refused_from_site,
+            counts.refused_from_ros,
+            counts.from_bridges
         );
         drop(bridge);
         transport.close().await?;

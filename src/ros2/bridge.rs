@@ -1,8 +1,9 @@
 //! The bridge: a site's messages mirrored to ROS 2 topics as rmw_zenoh lays them out, and,
 //! when asked, what ROS 2 nodes publish on those topics forwarded to the site.
 
-use std::sync::Arc;
+use std::collections::HashSet;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+use std::sync::{Arc, RwLock};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use coop_codecs::{Cdr, Codec, CodecId};
@@ -14,9 +15,9 @@ use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
-use zenoh::sample::{Locality, Sample};
+use zenoh::sample::{Locality, Sample, SampleKind};
 
-use super::layout::{Attachment, EntityKind, NODE_NAME, Node, RosTopics, gid};
+use super::layout::{Attachment, EntityKind, NODE_NAME, Node, RosTopics, bridge_publishers, gid};
 use crate::receive::decode_sample;
 
 /// What a bridge does.
@@ -26,8 +27,8 @@ pub struct BridgeConfig {
     pub site: Site,
     /// Where they go in ROS 2.
     pub topics: RosTopics,
-    /// Also forward what ROS 2 nodes publish on the topics to the site. At most one bridge
-    /// per site and domain may: two would hand each other's forwards back and forth.
+    /// Also forward what ROS 2 nodes publish on the topics to the site. What other coop
+    /// bridges publish there (the site's traffic, mirrored) is not forwarded.
     pub from_ros: bool,
     /// The codec of what is forwarded from ROS 2.
     pub codec: CodecId,
@@ -61,6 +62,9 @@ pub struct BridgeCounts {
     pub from_ros: u64,
     /// ROS 2 samples it refused (no rmw_zenoh attachment, bytes that are not the type).
     pub refused_from_ros: u64,
+    /// ROS 2 samples of other coop bridges (site messages they mirrored), not forwarded
+    /// back to the site.
+    pub from_bridges: u64,
 }
 
 #[derive(Debug, Default)]
@@ -69,6 +73,35 @@ struct Counters {
     refused_from_site: AtomicU64,
     from_ros: AtomicU64,
     refused_from_ros: AtomicU64,
+    from_bridges: AtomicU64,
+}
+
+/// The GIDs of the coop bridges' publishers in the domain, kept from their liveliness
+/// tokens. A bridge declares its tokens before it publishes, and Zenoh keeps a peer's
+/// declarations and samples in order, so a bridge's GID is known before its first sample.
+#[derive(Debug, Default)]
+struct BridgeGids(RwLock<HashSet<[u8; 16]>>);
+
+impl BridgeGids {
+    fn note(&self, token: &Sample) {
+        let gid = gid(token.key_expr().as_str());
+        let mut gids = self
+            .0
+            .write()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        match token.kind() {
+            SampleKind::Put => gids.insert(gid),
+            SampleKind::Delete => gids.remove(&gid),
+        };
+    }
+
+    fn contains(&self, gid: &[u8; 16]) -> bool {
+        let gids = self
+            .0
+            .read()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        gids.contains(gid)
+    }
 }
 
 /// One topic's publisher in the ROS 2 graph.
@@ -154,6 +187,17 @@ impl Bridge {
             tokens.push(declare_token(session, &token)?);
         }
         if config.from_ros {
+            let bridges = Arc::new(BridgeGids::default());
+            let noted = Arc::clone(&bridges);
+            subscribers.push(
+                session
+                    .liveliness()
+                    .declare_subscriber(bridge_publishers(config.topics.domain()))
+                    .history(true)
+                    .callback(move |token| noted.note(&token))
+                    .wait()
+                    .map_err(zenoh_error)?,
+            );
             for (entity, kind) in (6..).zip(MessageKind::ALL) {
                 let token =
                     node.entity_token(entity, EntityKind::Subscription, &config.topics, kind);
@@ -163,6 +207,7 @@ impl Bridge {
                     &config,
                     kind,
                     codec,
+                    Arc::clone(&bridges),
                     Arc::clone(&counters),
                 )?);
             }
@@ -190,6 +235,7 @@ impl Bridge {
             refused_from_site: c.refused_from_site.load(Ordering::Relaxed),
             from_ros: c.from_ros.load(Ordering::Relaxed),
             refused_from_ros: c.refused_from_ros.load(Ordering::Relaxed),
+            from_bridges: c.from_bridges.load(Ordering::Relaxed),
         }
     }
 }
@@ -239,6 +285,7 @@ fn from_ros(
     config: &BridgeConfig,
     kind: MessageKind,
     codec: &'static dyn Codec,
+    bridges: Arc<BridgeGids>,
     counters: Arc<Counters>,
 ) -> Result<Subscriber<()>, BridgeError> {
     let forward_session = session.clone();
@@ -248,8 +295,11 @@ fn from_ros(
     session
         .declare_subscriber(config.topics.data_key(kind))
         .allowed_origin(Locality::Remote)
-        .callback(move |sample| match read_ros(&sample, kind) {
-            Ok(message) => {
+        .callback(move |sample| match read_ros(&sample, kind, &bridges) {
+            Ok(FromRos::Mirrored) => {
+                counters.from_bridges.fetch_add(1, Ordering::Relaxed);
+            }
+            Ok(FromRos::Forward(message)) => {
                 let key = Topic::of_tiled(&message, tiling).key(&site);
                 let class = QosClass::of(kind);
                 let put = forward_session
@@ -279,11 +329,23 @@ fn from_ros(
         .map_err(zenoh_error)
 }
 
+/// What a ROS 2 sample is to the bridge.
+enum FromRos {
+    /// A ROS 2 node's message, for the site.
+    Forward(Message),
+    /// A message of the site that a coop bridge mirrored: forwarding it would loop.
+    Mirrored,
+}
+
 /// A ROS 2 sample as rmw_zenoh sends it: the attachment, then one whole message of the
 /// topic's type.
-fn read_ros(sample: &Sample, kind: MessageKind) -> Result<Message, String> {
+fn read_ros(sample: &Sample, kind: MessageKind, bridges: &BridgeGids) -> Result<FromRos, String> {
     let attachment = sample.attachment().map(|a| a.to_bytes());
-    Attachment::parse(attachment.as_deref()).map_err(|e| e.to_string())?;
+    let attachment = Attachment::parse(attachment.as_deref()).map_err(|e| e.to_string())?;
+    if bridges.contains(&attachment.source_gid) {
+        return Ok(FromRos::Mirrored);
+    }
     Cdr.decode_expecting(&sample.payload().to_bytes(), kind)
+        .map(FromRos::Forward)
         .map_err(|e| e.to_string())
 }

@@ -217,6 +217,17 @@ impl Node {
     }
 }
 
+/// The liveliness tokens of every coop bridge's publishers in `domain`, as a key
+/// expression. What those publishers carry is a site's own traffic, which no bridge
+/// forwards back to a site.
+pub fn bridge_publishers(domain: u32) -> String {
+    format!(
+        "@ros2_lv/{domain}/*/*/*/{}/%/%/{}/**",
+        EntityKind::Publisher.code(),
+        mangle(NODE_NAME)
+    )
+}
+
 /// `/` as `%`, since a token's chunks are separated by `/`; the empty name as `%`.
 fn mangle(name: &str) -> String {
     if name.is_empty() {
@@ -307,6 +318,37 @@ impl Attachment {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bridge_publishers_are_told_from_other_entities() {
+        let topics = RosTopics::new(4, "/coop/plant1").unwrap();
+        let node = |name: &str| Node {
+            domain: 4,
+            zid: "a1b2".into(),
+            id: 0,
+            name: name.into(),
+        };
+        let bridges = bridge_publishers(4);
+        let token = |name, kind| node(name).entity_token(1, kind, &topics, MessageKind::Mcm);
+        let bridge = token(NODE_NAME, EntityKind::Publisher);
+        assert!(
+            coop_transport::keyexpr::includes(&bridges, &bridge),
+            "{bridges} {bridge}"
+        );
+        for other in [
+            token("planner", EntityKind::Publisher),
+            token(NODE_NAME, EntityKind::Subscription),
+        ] {
+            assert!(
+                !coop_transport::keyexpr::includes(&bridges, &other),
+                "{other}"
+            );
+        }
+        assert!(!coop_transport::keyexpr::includes(
+            &bridge_publishers(5),
+            &bridge
+        ));
+    }
 
     #[test]
     fn keys_follow_rmw_zenohs_layout() {
