@@ -48,6 +48,17 @@ pub(crate) fn within(component: &'static str) -> impl FnOnce(DecodeError) -> Dec
     move |error| error.within(component)
 }
 
+/// Names the element of a sequence an error came from:
+/// `read_object(r).map_err(within_element("perceived_objects", 3))` gives
+/// `perceived_objects[3].distance`, as JSON's paths do.
+#[cfg(any(feature = "uper", feature = "cdr"))]
+pub(crate) fn within_element(
+    sequence: &'static str,
+    index: usize,
+) -> impl FnOnce(DecodeError) -> DecodeError {
+    move |error| error.within(&format!("{sequence}[{index}]"))
+}
+
 /// The path of a field of a `kind` message from serde_path_to_error's path inside it
 /// (`.` for the message itself, `[1].x` where a format has no field names).
 #[cfg(any(feature = "bincode", feature = "json"))]

@@ -668,3 +668,24 @@ fn cdr_rounds_quantities_off_the_wire_steps_as_the_model_does() {
     };
     assert_eq!(cam.current_position.x.raw(), 12_345);
 }
+
+#[test]
+fn uper_and_cdr_name_the_object_an_error_is_in() {
+    let v = vector("cpm.json", "typical_pallet_and_pedestrian");
+    let Message::Cpm(cpm) = &v.message else {
+        panic!("a CPM vector");
+    };
+    let last = cpm.perceived_objects.len() - 1;
+    assert!(last > 0, "a vector with several objects");
+    for (codec, bytes) in [(&Uper as &dyn Codec, &v.uper), (&Cdr, &v.cdr)] {
+        // The last 4 bytes hold the end of the last object (no padding follows it).
+        let error = codec
+            .decode(&bytes[..bytes.len() - 4])
+            .expect_err("truncated");
+        let DecodeErrorKind::Truncated { field, .. } = error.kind() else {
+            panic!("{:?}: {error}", codec.id());
+        };
+        let object = format!("cpm.perceived_objects[{last}].");
+        assert!(field.starts_with(&object), "{:?}: {field}", codec.id());
+    }
+}

@@ -6,7 +6,7 @@
 //! compile until the ROS type carries it.
 
 use super::stream::{CdrReader, CdrWriter, error};
-use crate::error::within;
+use crate::error::{within, within_element};
 use crate::{DecodeError, DecodeErrorKind};
 use coop_core::codes::{
     AckReason, CauseCode, Direction, ManeuverPhase, ObjectClass, SensorConfidence, SensorType,
@@ -325,8 +325,8 @@ pub(super) fn read_cpm(r: &mut CdrReader<'_>, station_id: StationId) -> Result<C
         .count("length", 0, PerceivedObjects::MAX)
         .map_err(within("perceived_objects"))?;
     let mut objects = Vec::with_capacity(count);
-    for _ in 0..count {
-        objects.push(read_object(r).map_err(within("perceived_objects[]"))?);
+    for index in 0..count {
+        objects.push(read_object(r).map_err(within_element("perceived_objects", index))?);
     }
     Ok(Cpm {
         station_id,

@@ -2,7 +2,7 @@
 
 use coop_core::{Bounded, RangeError};
 
-pub(crate) use crate::error::within;
+pub(crate) use crate::error::{within, within_element};
 use crate::{CodecId, DecodeError, DecodeErrorKind};
 
 /// Bits needed for a constrained whole number in `min..=max` (X.691 §11.5.7, unaligned):

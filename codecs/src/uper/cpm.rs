@@ -4,7 +4,7 @@ use coop_core::ids::StationId;
 use coop_core::message::Cpm;
 use coop_core::message::{PerceivedObject, PerceivedObjects, SensorInformation};
 
-use super::bits::{BitReader, BitWriter, range_bits, within};
+use super::bits::{BitReader, BitWriter, range_bits, within, within_element};
 use super::common::{
     read_basic_container, read_offset, skip_extensions_if, write_basic_container,
     write_no_extensions, write_offset,
@@ -91,7 +91,7 @@ fn write_object(w: &mut BitWriter<'_>, object: &PerceivedObject) {
 }
 
 fn read_objects(r: &mut BitReader<'_>) -> Result<PerceivedObjects, DecodeError> {
-    let read = |r: &mut BitReader<'_>| {
+    let read_count = |r: &mut BitReader<'_>| {
         let at_bit = r.position();
         let count = r.bits(COUNT_BITS, "count")?;
         if count > PerceivedObjects::MAX as u64 {
@@ -102,14 +102,14 @@ fn read_objects(r: &mut BitReader<'_>) -> Result<PerceivedObjects, DecodeError> 
                 at_bit,
             }));
         }
-        // At most 128 objects: the allocation is bounded whatever the input says.
-        let mut objects = Vec::with_capacity(count as usize);
-        for _ in 0..count {
-            objects.push(read_object(r)?);
-        }
-        Ok(objects)
+        Ok(count as usize)
     };
-    let objects = read(r).map_err(within("perceived_objects"))?;
+    let count = read_count(r).map_err(within("perceived_objects"))?;
+    // At most 128 objects: the allocation is bounded whatever the input says.
+    let mut objects = Vec::with_capacity(count);
+    for index in 0..count {
+        objects.push(read_object(r).map_err(within_element("perceived_objects", index))?);
+    }
     // The count was checked against MAX above.
     PerceivedObjects::try_from(objects).map_err(|error| {
         r.error(DecodeErrorKind::Invalid {
