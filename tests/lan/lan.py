@@ -11,7 +11,11 @@ spies' time-stamped lines:
   2. with host 3's link down, hosts 1 and 2 still hear each other, and host 3 hears no one;
   3. with the link up again, host 3 and the others hear each other again.
 
-Usage: tests/lan/lan.py path/to/coop
+With a link lease (the second argument, ms, given to every coop command as --link-lease),
+the links to host 3 expire during the cut, and closing them must not stop hosts 1 and 2
+from hearing each other (the reason for .cargo/config.toml's TCP_LINGER_TIMEOUT).
+
+Usage: tests/lan/lan.py path/to/coop [LEASE_MS]
 """
 
 import json
@@ -21,6 +25,7 @@ import sys
 import time
 
 COOP = os.path.abspath(sys.argv[1] if len(sys.argv) > 1 else "target/debug/coop")
+LEASE = ["--link-lease", sys.argv[2]] if len(sys.argv) > 2 else []
 TAG = f"cl{os.getpid() % 100000}"  # short: interface names have at most 15 characters
 BRIDGE_NS = f"{TAG}-br"
 HOSTS = [1, 2, 3]
@@ -28,8 +33,9 @@ SITE = "lan"
 KINDS = ["cam", "denm", "cpm", "mcm", "ack_mcm"]
 VECTORS = os.path.join(os.path.dirname(__file__), "..", "..", "codecs", "tests", "vectors")
 # How long each phase lasts, s; the publishers run through all three. After the cut the
-# hosts take a while to hear each other again (measured here: 13 to 17 s after a 10 s
-# cut; why so long was not studied): BACK leaves room for that, and the time is printed.
+# hosts take a while to hear each other again: with Zenoh's 10 s lease, 13 to 17 s after a
+# 10 s cut (the links outlive the cut, TCP's retransmissions have backed off, and the lease
+# then closes them), with a 2 s lease 1.3 to 2.3 s. BACK leaves room; the time is printed.
 UP, CUT, BACK = 12.0, 10.0, 30.0
 # Links take a moment to notice a cut: lines this soon after it are not counted.
 SETTLE = 4.0
@@ -90,14 +96,14 @@ def main():
     spies, publishers = {}, []
     for host in HOSTS:
         spies[host] = start(host, ["spy", "--site", SITE, "--json",
-                                   "--timeout", str(int(total + 8))], subprocess.PIPE)
+                                   "--timeout", str(int(total + 8))] + LEASE, subprocess.PIPE)
     time.sleep(1.0)
     t0 = time.time()
     for host in HOSTS:
         for kind in KINDS:
             publishers.append(start(host, [
                 "pub", kind, "--json", message(kind, host), "--site", SITE,
-                "--count", str(int(total * 2)), "--rate", "2", "--wait", "0"],
+                "--count", str(int(total * 2)), "--rate", "2", "--wait", "0"] + LEASE,
                 subprocess.DEVNULL))
     time.sleep(UP)
     cut_at = time.time()
@@ -172,7 +178,8 @@ def check(heard, t0, cut_at, back_at, end):
         want = {(h, k) for (h, k) in every if h != host and (host == 3 or h == 3)}
         expect(host, back_at, end, want, "host 3 back", "rejoined")
     counts = {h: len(lines) for h, lines in heard.items()}
-    print(f"lan: lines heard per host {counts}")
+    lease = f"{LEASE[1]} ms" if LEASE else "Zenoh's default"
+    print(f"lan: link lease {lease}; lines heard per host {counts}")
     for what, values in delays.items():
         if values:
             print(f"lan: every host {what} every other's five types within {max(values):.1f} s")
