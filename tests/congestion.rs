@@ -148,7 +148,8 @@ async fn a_cpm_flood_and_stalled_subscribers_leave_mcm_round_trips_within_budget
     // A third peer subscribed to the whole site, a process that then freezes: its socket
     // buffers fill and the others' queues towards it with them. (A callback that blocks
     // in this process would block Zenoh's reception threads, which the process's sessions
-    // share: not a fault of one peer.)
+    // share: not a fault of one peer.) Its lease outlasts the test: a peer that vanishes,
+    // whose links close at its lease's end, is tests/lan/lan.py's case.
     let spy = Guard(
         std::process::Command::new(env!("CARGO_BIN_EXE_coop"))
             .args([
@@ -156,6 +157,8 @@ async fn a_cpm_flood_and_stalled_subscribers_leave_mcm_round_trips_within_budget
                 "--site",
                 SITE,
                 "--no-multicast",
+                "--link-lease",
+                "60000",
                 "--listen",
                 &endpoint(s_port),
             ])
