@@ -33,9 +33,9 @@ SITE = "lan"
 KINDS = ["cam", "denm", "cpm", "mcm", "ack_mcm"]
 VECTORS = os.path.join(os.path.dirname(__file__), "..", "..", "codecs", "tests", "vectors")
 # How long each phase lasts, s; the publishers run through all three. After the cut the
-# hosts take a while to hear each other again: with Zenoh's 10 s lease, 13 to 17 s after a
-# 10 s cut (the links outlive the cut, TCP's retransmissions have backed off, and the lease
-# then closes them), with a 2 s lease 1.3 to 2.3 s. BACK leaves room; the time is printed.
+# hosts take a while to hear each other again: with Zenoh's 10 s lease, 3 to 17 s after a
+# 10 s cut (docs/keys.md, "Presence"), with a 2 s lease about 2 s. BACK leaves room for
+# that; the time is printed.
 UP, CUT, BACK = 12.0, 10.0, 30.0
 # Links take a moment to notice a cut: lines this soon after it are not counted.
 SETTLE = 4.0
