@@ -13,7 +13,8 @@ spies' time-stamped lines:
 
 With a link lease (the second argument, ms, given to every coop command as --link-lease),
 the links to host 3 expire during the cut, and closing them must not stop hosts 1 and 2
-from hearing each other (the reason for .cargo/config.toml's TCP_LINGER_TIMEOUT).
+from hearing each other (the reason for .cargo/config.toml's TCP_LINGER_TIMEOUT; with 2 s
+leases this still failed in one CI run of two, so .ci/run does not run it: docs/keys.md).
 
 Usage: tests/lan/lan.py path/to/coop [LEASE_MS]
 """
