@@ -570,6 +570,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let (mut raw, mut typed, mut queued) = (Vec::new(), Vec::new(), Vec::new());
     let mut raw_encoded = Vec::new();
     let (mut raw_wildcard, mut typed_site) = (Vec::new(), Vec::new());
+    // UPER travels as Zenoh's default encoding; this names it in full, as the other codecs
+    // are named, to show what naming costs.
     let content_type = coop::codec::CodecId::Uper.content_type();
     for round in 0..rounds {
         // A sender of its own per measurement, for the same reason as the raw keys.
@@ -600,7 +602,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let typed_ratio = paired(&typed, &raw);
     let rows = [
         (
-            "the same, with coop's Encoding",
+            "the same, naming its encoding",
             median(raw_encoded.clone()),
             paired(&raw_encoded, &raw),
         ),

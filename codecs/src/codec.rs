@@ -141,7 +141,7 @@ impl CodecId {
     /// The content type that travels with an encoded sample (Zenoh's `Encoding`).
     pub const fn content_type(self) -> &'static str {
         match self {
-            Self::Uper => "application/coop+uper;v=1",
+            Self::Uper => coop_core::keys::DEFAULT_CONTENT_TYPE,
             Self::Bincode => "application/coop+bincode;v=1",
             Self::Json => "application/coop+json;v=1",
             Self::Cdr => "application/coop+cdr;v=1",

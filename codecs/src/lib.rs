@@ -8,7 +8,9 @@
 //! | [`Cdr`] | `cdr` | `application/coop+cdr;v=1` | ROS 2: the types of `ros2/coop_msgs` |
 //!
 //! The content type travels with each sample (Zenoh's `Encoding`), so a receiver decodes
-//! whatever codec a sender chose: see [`CodecId::from_content_type`].
+//! whatever codec a sender chose: see [`CodecId::from_content_type`]. UPER's is the wire
+//! default, [`coop_core::keys::DEFAULT_CONTENT_TYPE`], which a transport sends as its own
+//! default encoding: no bytes on Zenoh.
 //!
 //! Encoding cannot fail: the model only holds values its wire ranges allow. Decoding
 //! refuses anything but one whole, valid message with a [`DecodeError`] that names the

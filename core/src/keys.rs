@@ -25,6 +25,11 @@ use crate::message::{Message, MessageKind};
 /// The first chunks of every coop key: the product and the version of this key scheme.
 pub const PREFIX: &str = "coop/v1";
 
+/// What a sample under [`PREFIX`] holds when it names no content type: UPER, the wire
+/// default. A transport sends it as its own default encoding, which on Zenoh takes no
+/// bytes; naming it would add 29 bytes to every 22-byte CAM (docs/keys.md, "Encodings").
+pub const DEFAULT_CONTENT_TYPE: &str = "application/coop+uper;v=1";
+
 /// The longest site name accepted, in bytes.
 pub const MAX_SITE_LEN: usize = 64;
 

@@ -10,8 +10,9 @@ use coop_codecs::{Cdr, Codec, CodecId};
 use coop_core::keys::{Selection, Site, Tiling, Topic};
 use coop_core::message::{Message, MessageKind};
 use coop_transport::QosClass;
+use coop_transport::zenoh::{content_type_of, encoding_of};
 use zenoh::Wait;
-use zenoh::bytes::{Encoding, ZBytes};
+use zenoh::bytes::ZBytes;
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
@@ -251,7 +252,7 @@ fn declare_token(session: &zenoh::Session, key: &str) -> Result<LivelinessToken,
 /// A site sample, checked as any receiver checks it, on its kind's ROS 2 topic.
 fn mirror(sample: &Sample, publishers: &[RosPublisher], counters: &Counters) {
     let key = sample.key_expr().as_str();
-    let encoding = sample.encoding().to_string();
+    let encoding = content_type_of(sample.encoding());
     let payload = sample.payload().to_bytes();
     let decoded = match decode_sample(key, &encoding, &payload) {
         Ok(decoded) => decoded,
@@ -291,7 +292,7 @@ fn from_ros(
     let forward_session = session.clone();
     let site = config.site.clone();
     let tiling = config.tiling;
-    let encoding = Encoding::from(codec.id().content_type());
+    let encoding = encoding_of(codec.id().content_type());
     session
         .declare_subscriber(config.topics.data_key(kind))
         .allowed_origin(Locality::Remote)

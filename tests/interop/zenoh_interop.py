@@ -8,12 +8,13 @@ Fails (exit 1) unless, over a loopback link with multicast off:
      peer on the key of the key table (computed here from the message's own fields), with
      coop's JSON encoding and the priority and express flag of the QoS table, and its JSON
      is the golden vector's message;
-  2. what `coop pub --codec uper` publishes arrives with coop's UPER encoding, asn1tools
-     decodes it (constraints checked) to the golden vector's message, and its bytes are the
-     vector's;
+  2. what `coop pub --codec uper` publishes arrives with Zenoh's default encoding (UPER is
+     the wire default and is not named, docs/keys.md), asn1tools decodes it (constraints
+     checked) to the golden vector's message, and its bytes are the vector's;
   3. the Python peer sees the Rust station's presence token on the presence key;
-  4. an MCM the Python peer publishes, in JSON and in UPER encoded by asn1tools, reaches
-     `coop spy` typed (the same message as the vector), and a malformed one is refused.
+  4. an MCM the Python peer publishes, in JSON and in UPER encoded by asn1tools (named in
+     full, and with Zenoh's default encoding), reaches `coop spy` typed (the same message as
+     the vector), and a malformed one is refused.
 """
 
 import argparse
@@ -36,6 +37,8 @@ VECTORS = ROOT / "codecs" / "tests" / "vectors"
 SITE = "interop"
 JSON_ENCODING = "application/coop+json;v=1"
 UPER_ENCODING = "application/coop+uper;v=1"
+# What coop sends UPER with: Zenoh's default encoding, no bytes on the wire.
+DEFAULT_ENCODING = str(zenoh.Encoding.ZENOH_BYTES)
 PATIENCE = 20.0
 # The QoS table of docs/keys.md, as the receiving peer sees it on each sample.
 QOS = {
@@ -114,7 +117,7 @@ def rust_publishes(coop, session, port, spec, vectors):
                                                       history=True)
     for kind, vector in vectors.items():
         message = vector["message"]
-        for codec, encoding in (("json", JSON_ENCODING), ("uper", UPER_ENCODING)):
+        for codec, encoding in (("json", JSON_ENCODING), ("uper", DEFAULT_ENCODING)):
             what = f"{kind} in {codec} from coop pub"
             result = subprocess.run(
                 [coop, "pub", kind, "--json", json.dumps(message), "--codec", codec,
@@ -153,11 +156,12 @@ def python_publishes(coop, session, port, spec, vectors):
     message = vectors["mcm"]["message"]
     key = key_of(message)
     spy = subprocess.Popen(
-        [coop, "spy", f"coop/v1/{SITE}/intersection/**", "--json", "--count", "2",
+        [coop, "spy", f"coop/v1/{SITE}/intersection/**", "--json", "--count", "3",
          "--timeout", str(PATIENCE), "--connect", f"tcp/127.0.0.1:{port}", "--no-multicast"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     json_pub = session.declare_publisher(key, encoding=zenoh.Encoding(JSON_ENCODING))
     uper_pub = session.declare_publisher(key, encoding=zenoh.Encoding(UPER_ENCODING))
+    default_pub = session.declare_publisher(key)
     deadline = time.monotonic() + PATIENCE
     while not json_pub.matching_status.matching and time.monotonic() < deadline:
         time.sleep(0.01)
@@ -165,7 +169,9 @@ def python_publishes(coop, session, port, spec, vectors):
     uper_pub.put(b"\xff\x00")  # not an MCM: refused, not printed
     json_pub.put(json.dumps(message).encode())
     pdu = coop_asn1.PDU["mcm"]
-    uper_pub.put(spec.encode(pdu, coop_asn1.to_asn1(message)[1], check_constraints=True))
+    uper = spec.encode(pdu, coop_asn1.to_asn1(message)[1], check_constraints=True)
+    uper_pub.put(uper)
+    default_pub.put(uper)
     try:
         out, err = spy.communicate(timeout=PATIENCE + 10)
     except subprocess.TimeoutExpired:
@@ -174,13 +180,15 @@ def python_publishes(coop, session, port, spec, vectors):
     check(spy.returncode == 0, f"coop spy: exit {spy.returncode}: {err}")
     lines = [json.loads(line) for line in out.splitlines()]
     messages = [line for line in lines if "message" in line]
-    check([m["codec"] for m in messages] == ["json", "uper"], f"coop spy printed {messages}")
+    check([m["codec"] for m in messages] == ["json", "uper", "uper"],
+          f"coop spy printed {messages}")
     for line in messages:
         check(line["key"] == key, f"coop spy: key {line['key']}")
         check(line["message"] == message, f"coop spy: {line['message']} != {message}")
     check("1 refused" in err, f"coop spy did not refuse the malformed sample: {err}")
     json_pub.undeclare()
     uper_pub.undeclare()
+    default_pub.undeclare()
 
 
 def main():
@@ -201,7 +209,7 @@ def main():
         print(f"zenoh interop: {len(failures)} failures", file=sys.stderr)
         sys.exit(1)
     print(f"zenoh interop: {len(vectors)} kinds × 2 codecs Rust → Python, "
-          "MCM in 2 codecs Python → Rust, presence: all good")
+          "MCM in 2 codecs (UPER named and not) Python → Rust, presence: all good")
 
 
 if __name__ == "__main__":

@@ -27,6 +27,8 @@ use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 
+use coop_core::keys::DEFAULT_CONTENT_TYPE;
+
 use crate::keyexpr::validate_key;
 use crate::{
     Declaration, Delivery, Handler, PresenceEvent, PresenceHandler, QosClass, Transport,
@@ -331,23 +333,48 @@ fn wall_now() -> Duration {
         .unwrap_or_default()
 }
 
-/// The text of a sample's encoding, remembered for the next sample: a subscriber sees the
-/// same few encodings over and over, and Zenoh builds the text anew each time. Lent to the
-/// handler under the lock, so that nothing is counted or copied per sample; a sample that
-/// finds it lent (another thread delivering, or a handler whose publication comes back to
-/// it) builds its own text.
+/// The Zenoh encoding that a sample of `content_type` travels with. coop's wire default
+/// ([`DEFAULT_CONTENT_TYPE`], UPER) travels as Zenoh's default encoding, which takes no
+/// bytes on the wire; any other content type as its text, which Zenoh keeps whole (a custom
+/// encoding id, the text as its schema), so that other bindings read the same text back.
+pub fn encoding_of(content_type: &str) -> Encoding {
+    if content_type == DEFAULT_CONTENT_TYPE {
+        Encoding::default()
+    } else {
+        Encoding::from(content_type)
+    }
+}
+
+/// The content type of a sample that arrived with `encoding`: the inverse of
+/// [`encoding_of`], so Zenoh's default encoding reads as [`DEFAULT_CONTENT_TYPE`].
+pub fn content_type_of(encoding: &Encoding) -> Cow<'static, str> {
+    if *encoding == Encoding::default() {
+        Cow::Borrowed(DEFAULT_CONTENT_TYPE)
+    } else {
+        Cow::from(encoding)
+    }
+}
+
+/// The text of a sample's named encoding, remembered for the next sample: a subscriber sees
+/// the same few encodings over and over, and Zenoh builds the text anew each time. Lent to
+/// the handler under the lock, so that nothing is counted or copied per sample; a sample
+/// that finds it lent (another thread delivering, or a handler whose publication comes back
+/// to it) builds its own text. The wire default needs no text built.
 #[derive(Default)]
 struct EncodingText(Mutex<Option<(Encoding, String)>>);
 
 impl EncodingText {
     fn with<R>(&self, encoding: &Encoding, use_text: impl FnOnce(&str) -> R) -> R {
+        if *encoding == Encoding::default() {
+            return use_text(DEFAULT_CONTENT_TYPE);
+        }
         let Ok(mut last) = self.0.try_lock() else {
-            return use_text(&Cow::<'static, str>::from(encoding));
+            return use_text(&content_type_of(encoding));
         };
         match &*last {
             Some((seen, text)) if seen == encoding => use_text(text),
             _ => {
-                let text = Cow::<'static, str>::from(encoding).into_owned();
+                let text = content_type_of(encoding).into_owned();
                 use_text(&last.insert((encoding.clone(), text)).1)
             }
         }
@@ -383,7 +410,7 @@ impl ZenohTransport {
         validate_key(key)?;
         self.session
             .declare_publisher(key.to_owned())
-            .encoding(Encoding::from(encoding))
+            .encoding(encoding_of(encoding))
             .priority(priority(qos))
             .express(qos.express())
             .congestion_control(self.congestion())
@@ -557,12 +584,26 @@ mod tests {
     }
 
     #[test]
+    fn the_wire_default_travels_as_zenoh_s_default_encoding_and_others_as_their_text() {
+        assert_eq!(encoding_of(DEFAULT_CONTENT_TYPE), Encoding::default());
+        assert_eq!(content_type_of(&Encoding::default()), DEFAULT_CONTENT_TYPE);
+        let json = "application/coop+json;v=1";
+        assert_eq!(content_type_of(&encoding_of(json)), json);
+        // Named in full by another binding, the wire default still reads as itself.
+        assert_eq!(
+            content_type_of(&Encoding::from(DEFAULT_CONTENT_TYPE)),
+            DEFAULT_CONTENT_TYPE
+        );
+        assert_eq!(content_type_of(&Encoding::TEXT_PLAIN), "text/plain");
+    }
+
+    #[test]
     fn an_encoding_s_text_is_lent_again_and_built_when_it_is_out() {
         let texts = EncodingText::default();
         let uper = Encoding::from("application/coop+uper;v=1");
         let json = Encoding::from("application/coop+json;v=1");
-        for encoding in [&uper, &uper, &json, &uper] {
-            let expected = Cow::<'static, str>::from(encoding).into_owned();
+        for encoding in [&uper, &uper, &json, &Encoding::default(), &uper] {
+            let expected = content_type_of(encoding).into_owned();
             assert_eq!(texts.with(encoding, str::to_owned), expected);
             // A handler whose publication is delivered to the same subscription.
             let nested = texts.with(encoding, |outer| {
