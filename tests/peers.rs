@@ -148,6 +148,48 @@ async fn station_and_intersection_subscriptions_receive_exactly_their_subset() {
     assert!(a.stats().rejected() == 0);
 }
 
+/// The Zenoh transport declares the keys its wildcard subscriptions deliver, so that later
+/// samples take Zenoh's fast path: every sample must still reach every subscription once,
+/// those declared after the keys and those dropped included.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn wildcard_subscriptions_get_every_sample_once_after_their_keys_are_declared() {
+    const BURST: u16 = 20;
+    let stations = mesh(&[41, 42], CodecId::Uper).await;
+    let (a, b) = (&stations[0], &stations[1]);
+    let mut first = b.subscribe::<Cam>(Scope::Site).expect("subscribe");
+    let _ready = barrier(&stations).await;
+    let burst = |from: u16| {
+        for n in from..from + BURST {
+            a.publish(&Message::Cam(cam(41, n))).expect("publish");
+        }
+    };
+    let numbers = |got: Vec<coop::station::Received<Cam>>| -> Vec<u16> {
+        got.iter().map(|r| r.message.generation_time.0).collect()
+    };
+
+    burst(0);
+    assert_eq!(
+        numbers(take_exactly(&mut first, BURST.into(), QUIET).await),
+        (0..BURST).collect::<Vec<_>>()
+    );
+    // The key is declared by now; a subscription made after it gets its samples too.
+    let mut late = b.subscribe::<Cam>(Scope::Site).expect("subscribe");
+    burst(BURST);
+    for subscription in [&mut first, &mut late] {
+        assert_eq!(
+            numbers(take_exactly(subscription, BURST.into(), QUIET).await),
+            (BURST..2 * BURST).collect::<Vec<_>>()
+        );
+    }
+    drop(late);
+    burst(2 * BURST);
+    assert_eq!(
+        numbers(take_exactly(&mut first, BURST.into(), QUIET).await),
+        (2 * BURST..3 * BURST).collect::<Vec<_>>()
+    );
+    assert_eq!(b.stats().received, 4 * u64::from(BURST));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_peer_that_closes_is_seen_leaving() {
     let mut stations = mesh(&[21, 22, 23], CodecId::Uper).await;

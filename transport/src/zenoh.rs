@@ -17,8 +17,9 @@
 //! that count every message.
 
 use std::borrow::Cow;
+use std::collections::HashSet;
 use std::path::PathBuf;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex, OnceLock, Weak, mpsc};
 use std::time::{Duration, SystemTime};
 
 use zenoh::Wait;
@@ -269,6 +270,7 @@ fn backend_error(error: impl std::fmt::Display) -> TransportError {
 pub struct ZenohTransport {
     session: zenoh::Session,
     block_when_congested: bool,
+    keys: Arc<KeyDeclarer>,
 }
 
 impl std::fmt::Debug for ZenohTransport {
@@ -292,6 +294,7 @@ impl ZenohTransport {
     /// Wraps a session opened elsewhere.
     pub fn from_session(session: zenoh::Session, block_when_congested: bool) -> Self {
         Self {
+            keys: Arc::new(KeyDeclarer::new(session.clone())),
             session,
             block_when_congested,
         }
@@ -381,6 +384,75 @@ impl EncodingText {
     }
 }
 
+/// The most keys a session declares for its wildcard subscriptions (see [`KeyDeclarer`]):
+/// a site-wide subscriber's CAM and CPM keys of a thousand robots, with room for events.
+/// Each costs Zenoh a few hundred bytes, and each later subscription is matched against
+/// all of them once.
+const MAX_DECLARED_KEYS: usize = 4096;
+
+/// Declares on the session each key that its wildcard subscriptions deliver. Zenoh 1.10
+/// hands a sample whose key the receiving session has not declared to its subscriptions by
+/// matching the key against every one of them, each time; once the key is declared, the
+/// sample arrives under the key's id with its subscriptions found in advance. On a raw
+/// subscriber to `…/*` that took 0.28 M samples a second to 1.51 M here (docs/keys.md). The declarations are made on a thread of their own, not on Zenoh's
+/// reception thread, and stop at [`MAX_DECLARED_KEYS`]; later keys take the slow path.
+/// None is undeclared before the session ends: a sample already routed under a key's id
+/// when it goes would find the id unknown and be dropped. Subscriptions declared later
+/// are matched against the declared keys by Zenoh itself.
+struct KeyDeclarer {
+    session: zenoh::Session,
+    asked: Mutex<HashSet<Box<str>>>,
+    queue: OnceLock<mpsc::Sender<Box<str>>>,
+}
+
+impl KeyDeclarer {
+    fn new(session: zenoh::Session) -> Self {
+        Self {
+            session,
+            asked: Mutex::default(),
+            queue: OnceLock::new(),
+        }
+    }
+
+    /// Asks for `key` to be declared, unless it was asked before or the budget is spent.
+    /// A sample that finds the set in use by another thread leaves the key to the next one.
+    fn saw(&self, key: &str) {
+        let Ok(mut asked) = self.asked.try_lock() else {
+            return;
+        };
+        if asked.len() >= MAX_DECLARED_KEYS || asked.contains(key) {
+            return;
+        }
+        asked.insert(Box::from(key));
+        drop(asked);
+        let _ = self.queue().send(Box::from(key));
+    }
+
+    /// The declaring thread's queue, started on first use. The thread ends, and its
+    /// declarations with it, when the transport is dropped and the queue closes.
+    fn queue(&self) -> &mpsc::Sender<Box<str>> {
+        self.queue.get_or_init(|| {
+            let (queue, keys) = mpsc::channel::<Box<str>>();
+            let session = self.session.clone();
+            let spawned = std::thread::Builder::new()
+                .name("coop-declare-keys".to_owned())
+                .spawn(move || {
+                    let mut declared = Vec::new();
+                    for key in keys {
+                        match session.declare_keyexpr(String::from(key)).wait() {
+                            Ok(key_expr) => declared.push(key_expr),
+                            Err(error) => tracing::debug!(%error, "key not declared"),
+                        }
+                    }
+                });
+            if let Err(error) = spawned {
+                tracing::warn!(%error, "no thread to declare keys: wildcard delivery stays slow");
+            }
+            queue
+        })
+    }
+}
+
 /// A declared Zenoh publisher.
 struct ZenohPublisher {
     publisher: Publisher<'static>,
@@ -434,10 +506,15 @@ impl Transport for ZenohTransport {
 
     fn subscribe(&self, key_expr: &str, handler: Handler) -> Result<Declaration, TransportError> {
         let encodings = EncodingText::default();
+        // Weak: the callback lives as long as the session, and must not keep the thread.
+        let keys = key_expr.contains('*').then(|| Arc::downgrade(&self.keys));
         let subscriber = self
             .session
             .declare_subscriber(key_expr.to_owned())
             .callback(move |sample| {
+                if let Some(keys) = keys.as_ref().and_then(Weak::upgrade) {
+                    keys.saw(sample.key_expr().as_str());
+                }
                 let payload = sample.payload().to_bytes();
                 encodings.with(sample.encoding(), |encoding| {
                     handler(Delivery {
@@ -595,6 +672,26 @@ mod tests {
             DEFAULT_CONTENT_TYPE
         );
         assert_eq!(content_type_of(&Encoding::TEXT_PLAIN), "text/plain");
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_wildcard_subscription_s_keys_are_declared_once_each_up_to_the_budget() {
+        let mut config = zenoh::Config::default();
+        config
+            .insert_json5("scouting/multicast/enabled", "false")
+            .expect("config");
+        let session = zenoh::open(config).await.expect("open");
+        let keys = KeyDeclarer::new(session.clone());
+        keys.saw("coop/v1/s/station/1/cam");
+        keys.saw("coop/v1/s/station/1/cam");
+        keys.saw("coop/v1/s/station/2/cam");
+        assert_eq!(keys.asked.lock().expect("lock").len(), 2);
+        for station in 0..MAX_DECLARED_KEYS + 10 {
+            keys.saw(&format!("coop/v1/s/station/{station}/cpm"));
+        }
+        assert_eq!(keys.asked.lock().expect("lock").len(), MAX_DECLARED_KEYS);
+        drop(keys); // the thread ends with its queue
+        session.close().await.expect("close");
     }
 
     #[test]
