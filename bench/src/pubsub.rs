@@ -5,8 +5,9 @@
 //!   `CongestionControl::Block` so that nothing is dropped and every message counts;
 //! - the same through a queued subscription (`Station::subscribe` read by a tokio task);
 //! - the same to a site-wide subscriber, whose key expression has a wildcard, against a raw
-//!   subscriber with a wildcard (Zenoh routes such samples anew each time, which costs more
-//!   than everything coop does);
+//!   subscriber with a wildcard (Zenoh matches such samples anew each time, unless the
+//!   receiving session declared their key, which coop's transport does) and against the
+//!   raw exact key;
 //! - MCM → ACK_MCM round trip, back to back and at 10 Hz, against a raw ping/pong with the
 //!   same sizes and the same priority and express flag;
 //! - what mutual TLS costs a link: raw throughput and round trips over QUIC with mutual TLS
@@ -204,6 +205,17 @@ impl Arrivals {
     }
 }
 
+/// How a raw subscriber subscribes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Subscribed {
+    /// To the exact key.
+    Exact,
+    /// With a wildcard.
+    Wildcard,
+    /// With a wildcard, on a session that declared the key (what coop's transport does).
+    WildcardKeyDeclared,
+}
+
 /// Raw Zenoh: messages per second from put to a counting callback.
 async fn raw_throughput(
     a: &zenoh::Session,
@@ -212,15 +224,19 @@ async fn raw_throughput(
     n: u64,
     round: usize,
     encoding: Option<&str>,
-    wildcard: bool,
+    subscribed: Subscribed,
 ) -> Result<f64, Error> {
     // A key of its own per round: a publisher could otherwise match the subscriber of the
     // round before, whose undeclaration is still on its way, and start too early.
-    let key = format!("bench/raw/{round}/{}/{wildcard}/cam", encoding.is_some());
-    let key_expr = if wildcard {
-        format!("bench/raw/{round}/{}/{wildcard}/*", encoding.is_some())
-    } else {
-        key.clone()
+    let prefix = format!("bench/raw/{round}/{}/{subscribed:?}", encoding.is_some());
+    let key = format!("{prefix}/cam");
+    let key_expr = match subscribed {
+        Subscribed::Exact => key.clone(),
+        Subscribed::Wildcard | Subscribed::WildcardKeyDeclared => format!("{prefix}/*"),
+    };
+    let _declared = match subscribed {
+        Subscribed::WildcardKeyDeclared => Some(b.declare_keyexpr(key.clone()).await?),
+        Subscribed::Exact | Subscribed::Wildcard => None,
     };
     let count = Arrivals::new(n);
     let counter = Arc::clone(&count);
@@ -569,7 +585,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
 
     let (mut raw, mut typed, mut queued) = (Vec::new(), Vec::new(), Vec::new());
     let mut raw_encoded = Vec::new();
-    let (mut raw_wildcard, mut typed_site) = (Vec::new(), Vec::new());
+    let (mut raw_wildcard, mut raw_declared, mut typed_site) = (Vec::new(), Vec::new(), Vec::new());
     // UPER travels as Zenoh's default encoding; this names it in full, as the other codecs
     // are named, to show what naming costs.
     let content_type = coop::codec::CodecId::Uper.content_type();
@@ -578,14 +594,27 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         let sender = |id| station(&a, id, 1, true);
         let id = 100 + 3 * round as u32;
         let exact = |id| Scope::Station(StationId(id));
-        raw.push(raw_throughput(&a, &b, cam_size, n, round, None, false).await?);
-        raw_encoded
-            .push(raw_throughput(&a, &b, cam_size, n, round, Some(content_type), false).await?);
+        raw.push(raw_throughput(&a, &b, cam_size, n, round, None, Subscribed::Exact).await?);
+        raw_encoded.push(
+            raw_throughput(
+                &a,
+                &b,
+                cam_size,
+                n,
+                round,
+                Some(content_type),
+                Subscribed::Exact,
+            )
+            .await?,
+        );
         typed.push(typed_throughput(&sender(id).await?, &receiver, n, false, exact(id)).await?);
         let queued_sender = sender(id + 1).await?;
         queued.push(typed_throughput(&queued_sender, &receiver, n, true, exact(id + 1)).await?);
         drop(queued_sender);
-        raw_wildcard.push(raw_throughput(&a, &b, cam_size, n / 4, round, None, true).await?);
+        let wildcard =
+            |subscribed| raw_throughput(&a, &b, cam_size, n / 4, round, None, subscribed);
+        raw_wildcard.push(wildcard(Subscribed::Wildcard).await?);
+        raw_declared.push(wildcard(Subscribed::WildcardKeyDeclared).await?);
         let site_sender = sender(id + 2).await?;
         typed_site
             .push(typed_throughput(&site_sender, &receiver, n / 4, false, Scope::Site).await?);
@@ -643,7 +672,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         let _ = writeln!(out);
     }
     let raw = raw_median;
-    let (raw_wildcard, typed_site) = (median(raw_wildcard), median(typed_site));
+    let (raw_wildcard, raw_declared) = (median(raw_wildcard), median(raw_declared));
+    let typed_site = median(typed_site);
     // What coop adds on the receiving thread, apart from the hand-over: the checks and
     // the decode of `coop::receive`, timed alone on one CAM sample.
     let _ = writeln!(
@@ -663,8 +693,14 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     );
     let _ = writeln!(
         out,
-        "  coop publish → on::<Cam>(Site)   {typed_site:>8.0}   ratio {:.2}×",
-        typed_site / raw_wildcard
+        "  the same, the key declared by b  {raw_declared:>8.0}   ratio {:.2}×",
+        raw_declared / raw_wildcard
+    );
+    let _ = writeln!(
+        out,
+        "  coop publish → on::<Cam>(Site)   {typed_site:>8.0}   ratio {:.2}× ({:.2}× raw on the exact key)",
+        typed_site / raw_wildcard,
+        typed_site / raw
     );
 
     // Round trips with Zenoh's default congestion control (drop), as the raw ping/pong.
@@ -862,8 +898,10 @@ async fn links(sizes: Sizes) -> Result<String, Error> {
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for round in 0..rounds {
         let key_round = 1000 + round;
-        tcp.push(raw_throughput(&a, &b, cam_size, n_links, key_round, None, false).await?);
-        quic.push(raw_throughput(&qa, &qb, cam_size, n_links, key_round, None, false).await?);
+        let exact =
+            |a, b| raw_throughput(a, b, cam_size, n_links, key_round, None, Subscribed::Exact);
+        tcp.push(exact(&a, &b).await?);
+        quic.push(exact(&qa, &qb).await?);
         let per_round = sizes.round_trips / rounds;
         let tcp_round = raw_round_trips(&a, &b, mcm_sizes, per_round, None, key_round, false);
         tcp_rtt.extend(tcp_round.await?.0);
