@@ -10,7 +10,7 @@ use coop_codecs::{Cdr, Codec, CodecId};
 use coop_core::keys::{Selection, Site, Tiling, Topic};
 use coop_core::message::{Message, MessageKind};
 use coop_transport::QosClass;
-use coop_transport::zenoh::{content_type_of, encoding_of};
+use coop_transport::zenoh::{WildcardKeys, content_type_of, encoding_of};
 use zenoh::Wait;
 use zenoh::bytes::ZBytes;
 use zenoh::liveliness::LivelinessToken;
@@ -139,6 +139,8 @@ pub struct Bridge {
     counters: Arc<Counters>,
     _tokens: Vec<LivelinessToken>,
     _subscribers: Vec<Subscriber<()>>,
+    /// After the subscribers, so that it goes once nothing tells it keys.
+    _keys: Arc<WildcardKeys>,
 }
 
 impl std::fmt::Debug for Bridge {
@@ -214,10 +216,18 @@ impl Bridge {
             }
         }
         let to_ros = Arc::clone(&counters);
+        // The site's keys, declared as they come, so that Zenoh's fast path takes them.
+        let keys = Arc::new(WildcardKeys::new(session.clone()));
+        let seen = Arc::downgrade(&keys);
         let site_messages = session
             .declare_subscriber(Selection::site_key_expr(&config.site))
             .allowed_origin(Locality::Remote)
-            .callback(move |sample| mirror(&sample, &publishers, &to_ros))
+            .callback(move |sample| {
+                if let Some(keys) = seen.upgrade() {
+                    keys.saw(sample.key_expr().as_str());
+                }
+                mirror(&sample, &publishers, &to_ros);
+            })
             .wait()
             .map_err(zenoh_error)?;
         subscribers.push(site_messages);
@@ -225,6 +235,7 @@ impl Bridge {
             counters,
             _tokens: tokens,
             _subscribers: subscribers,
+            _keys: keys,
         })
     }
 

@@ -270,7 +270,7 @@ fn backend_error(error: impl std::fmt::Display) -> TransportError {
 pub struct ZenohTransport {
     session: zenoh::Session,
     block_when_congested: bool,
-    keys: Arc<KeyDeclarer>,
+    keys: Arc<WildcardKeys>,
 }
 
 impl std::fmt::Debug for ZenohTransport {
@@ -294,7 +294,7 @@ impl ZenohTransport {
     /// Wraps a session opened elsewhere.
     pub fn from_session(session: zenoh::Session, block_when_congested: bool) -> Self {
         Self {
-            keys: Arc::new(KeyDeclarer::new(session.clone())),
+            keys: Arc::new(WildcardKeys::new(session.clone())),
             session,
             block_when_congested,
         }
@@ -384,13 +384,14 @@ impl EncodingText {
     }
 }
 
-/// The most keys a session declares for its wildcard subscriptions (see [`KeyDeclarer`]):
+/// The most keys a session declares for its wildcard subscriptions (see [`WildcardKeys`]):
 /// a site-wide subscriber's CAM and CPM keys of a thousand robots, with room for events.
 /// Each costs Zenoh a few hundred bytes, and each later subscription is matched against
 /// all of them once.
 const MAX_DECLARED_KEYS: usize = 4096;
 
-/// Declares on the session each key that its wildcard subscriptions deliver. Zenoh 1.10
+/// Declares on a session each key that its wildcard subscriptions deliver: a subscription's
+/// callback tells it each sample's key with [`WildcardKeys::saw`]. Zenoh 1.10
 /// hands a sample whose key the receiving session has not declared to its subscriptions by
 /// matching the key against every one of them, each time; once the key is declared, the
 /// sample arrives under the key's id with its subscriptions found in advance. On a raw
@@ -399,14 +400,16 @@ const MAX_DECLARED_KEYS: usize = 4096;
 /// None is undeclared before the session ends: a sample already routed under a key's id
 /// when it goes would find the id unknown and be dropped. Subscriptions declared later
 /// are matched against the declared keys by Zenoh itself.
-struct KeyDeclarer {
+pub struct WildcardKeys {
     session: zenoh::Session,
     asked: Mutex<HashSet<Box<str>>>,
     queue: OnceLock<mpsc::Sender<Box<str>>>,
 }
 
-impl KeyDeclarer {
-    fn new(session: zenoh::Session) -> Self {
+impl WildcardKeys {
+    /// Declares keys on `session` (a handle of it: keep this no longer than the session, and
+    /// hand callbacks a `Weak`, since the thread holds the session until this is dropped).
+    pub fn new(session: zenoh::Session) -> Self {
         Self {
             session,
             asked: Mutex::default(),
@@ -416,7 +419,7 @@ impl KeyDeclarer {
 
     /// Asks for `key` to be declared, unless it was asked before or the budget is spent.
     /// A sample that finds the set in use by another thread leaves the key to the next one.
-    fn saw(&self, key: &str) {
+    pub fn saw(&self, key: &str) {
         let Ok(mut asked) = self.asked.try_lock() else {
             return;
         };
@@ -681,7 +684,7 @@ mod tests {
             .insert_json5("scouting/multicast/enabled", "false")
             .expect("config");
         let session = zenoh::open(config).await.expect("open");
-        let keys = KeyDeclarer::new(session.clone());
+        let keys = WildcardKeys::new(session.clone());
         keys.saw("coop/v1/s/station/1/cam");
         keys.saw("coop/v1/s/station/1/cam");
         keys.saw("coop/v1/s/station/2/cam");
