@@ -172,7 +172,9 @@ async fn wildcard_subscriptions_get_every_sample_once_after_their_keys_are_decla
         numbers(take_exactly(&mut first, BURST.into(), QUIET).await),
         (0..BURST).collect::<Vec<_>>()
     );
-    // The key is declared by now; a subscription made after it gets its samples too.
+    // The first sample asked for its key to be declared, on the transport's own thread:
+    // give it a moment, then a subscription made after the declaration gets samples too.
+    tokio::time::sleep(Duration::from_millis(100)).await;
     let mut late = b.subscribe::<Cam>(Scope::Site).expect("subscribe");
     burst(BURST);
     for subscription in [&mut first, &mut late] {

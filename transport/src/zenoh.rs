@@ -391,11 +391,13 @@ impl EncodingText {
 const MAX_DECLARED_KEYS: usize = 4096;
 
 /// Declares on a session each key that its wildcard subscriptions deliver: a subscription's
-/// callback tells it each sample's key with [`WildcardKeys::saw`]. Zenoh 1.10
-/// hands a sample whose key the receiving session has not declared to its subscriptions by
-/// matching the key against every one of them, each time; once the key is declared, the
-/// sample arrives under the key's id with its subscriptions found in advance. On a raw
-/// subscriber to `…/*` that took 0.28 M samples a second to 1.51 M here (docs/keys.md). The declarations are made on a thread of their own, not on Zenoh's
+/// callback tells it each sample's key with [`WildcardKeys::saw`].
+///
+/// Zenoh 1.10 hands a sample whose key the receiving session has not declared to its
+/// subscriptions by matching the key against every one of them, each time; once the key is
+/// declared, the sample arrives under the key's id with its subscriptions found in advance.
+/// On a raw subscriber to `…/*` that took 0.28 M samples a second to 1.51 M here
+/// (docs/keys.md). The declarations are made on a thread of their own, not on Zenoh's
 /// reception thread, and stop at [`MAX_DECLARED_KEYS`]; later keys take the slow path.
 /// None is undeclared before the session ends: a sample already routed under a key's id
 /// when it goes would find the id unknown and be dropped. Subscriptions declared later
