@@ -175,15 +175,31 @@ async fn mutual_tls_admits_a_station_of_the_site_and_refuses_one_without_a_certi
         }
     })
     .await;
-    admitted
-        .publish(key, b"over tls".to_vec(), "test", QosClass::Awareness)
-        .expect("put");
+    // Sent again each second until heard: Zenoh 1.10's TLS-over-TCP link can drop a link
+    // under traffic both ways (eclipse-zenoh/zenoh#2557, docs/security.md), and a put it
+    // drops is gone. In ci59 the only put never arrived (cause not established). This test
+    // is about who is admitted.
+    let mut sent = 0;
     within("the message over TLS", async {
-        while heard(&heard_at_router).get(key) != Some(&1) {
-            tokio::time::sleep(Duration::from_millis(20)).await;
+        loop {
+            admitted
+                .publish(key, b"over tls".to_vec(), "test", QosClass::Awareness)
+                .expect("put");
+            sent += 1;
+            for _ in 0..50 {
+                if heard(&heard_at_router).contains_key(key) {
+                    return;
+                }
+                tokio::time::sleep(Duration::from_millis(20)).await;
+            }
         }
     })
     .await;
+    if sent > 1 {
+        eprintln!("{link:?}: the message was sent {sent} times before the router heard it");
+    }
+    let admitted_heard = heard(&heard_at_router);
+    assert_eq!(admitted_heard.keys().collect::<Vec<_>>(), [key]);
 
     // The same client with no certificate: it trusts the site's CA, the router wants a
     // certificate from it and gets none.
@@ -234,11 +250,8 @@ async fn mutual_tls_admits_a_station_of_the_site_and_refuses_one_without_a_certi
         "{:?}",
         built.err()
     );
-    // Only the admitted station's message ever reached the router.
-    assert_eq!(
-        heard(&heard_at_router),
-        BTreeMap::from([(key.to_owned(), 1)])
-    );
+    // Nothing reached the router after the admitted station's message.
+    assert_eq!(heard(&heard_at_router), admitted_heard);
     admitted.close().await.expect("close");
     router.close().await.expect("close");
 }
