@@ -198,8 +198,13 @@ async fn mutual_tls_admits_a_station_of_the_site_and_refuses_one_without_a_certi
     if sent > 1 {
         eprintln!("{link:?}: the message was sent {sent} times before the router heard it");
     }
+    // Heard once at most per put: a lost put is Zenoh's TLS link, a repeated one a bug.
     let admitted_heard = heard(&heard_at_router);
     assert_eq!(admitted_heard.keys().collect::<Vec<_>>(), [key]);
+    assert!(
+        admitted_heard[key] <= sent,
+        "heard {admitted_heard:?} of {sent} puts"
+    );
 
     // The same client with no certificate: it trusts the site's CA, the router wants a
     // certificate from it and gets none.
