@@ -218,14 +218,12 @@ impl Bridge {
         let to_ros = Arc::clone(&counters);
         // The site's keys, declared as they come, so that Zenoh's fast path takes them.
         let keys = Arc::new(WildcardKeys::new(session.clone()));
-        let seen = Arc::downgrade(&keys);
+        let seen = keys.watcher();
         let site_messages = session
             .declare_subscriber(Selection::site_key_expr(&config.site))
             .allowed_origin(Locality::Remote)
             .callback(move |sample| {
-                if let Some(keys) = seen.upgrade() {
-                    keys.saw(sample.key_expr().as_str());
-                }
+                seen.saw(sample.key_expr().as_str());
                 mirror(&sample, &publishers, &to_ros);
             })
             .wait()

@@ -410,7 +410,8 @@ pub struct WildcardKeys {
 
 impl WildcardKeys {
     /// Declares keys on `session` (a handle of it: keep this no longer than the session, and
-    /// hand callbacks a `Weak`, since the thread holds the session until this is dropped).
+    /// hand callbacks a [`watcher`](Self::watcher), since the thread holds the session until
+    /// this is dropped).
     pub fn new(session: zenoh::Session) -> Self {
         Self {
             session,
@@ -431,6 +432,12 @@ impl WildcardKeys {
         asked.insert(Box::from(key));
         drop(asked);
         let _ = self.queue().send(Box::from(key));
+    }
+
+    /// What a subscription's callback holds to tell this of the keys it sees: a `Weak`,
+    /// so that callbacks, which live as long as the session, do not keep the thread.
+    pub fn watcher(self: &Arc<Self>) -> KeyWatcher {
+        KeyWatcher(Arc::downgrade(self))
     }
 
     /// The declaring thread's queue, started on first use. The thread ends, and its
@@ -455,6 +462,18 @@ impl WildcardKeys {
             }
             queue
         })
+    }
+}
+
+/// A subscription callback's handle on [`WildcardKeys`] (see [`WildcardKeys::watcher`]).
+pub struct KeyWatcher(Weak<WildcardKeys>);
+
+impl KeyWatcher {
+    /// [`WildcardKeys::saw`], while the keys' owner lives.
+    pub fn saw(&self, key: &str) {
+        if let Some(keys) = self.0.upgrade() {
+            keys.saw(key);
+        }
     }
 }
 
@@ -511,13 +530,12 @@ impl Transport for ZenohTransport {
 
     fn subscribe(&self, key_expr: &str, handler: Handler) -> Result<Declaration, TransportError> {
         let encodings = EncodingText::default();
-        // Weak: the callback lives as long as the session, and must not keep the thread.
-        let keys = key_expr.contains('*').then(|| Arc::downgrade(&self.keys));
+        let keys = key_expr.contains('*').then(|| self.keys.watcher());
         let subscriber = self
             .session
             .declare_subscriber(key_expr.to_owned())
             .callback(move |sample| {
-                if let Some(keys) = keys.as_ref().and_then(Weak::upgrade) {
+                if let Some(keys) = &keys {
                     keys.saw(sample.key_expr().as_str());
                 }
                 let payload = sample.payload().to_bytes();
