@@ -1,4 +1,4 @@
-//! `cargo run --release -p coop-bench -- [codecs] [pubsub] [signed] [links] [sim] [--quick]`: coop's figures, each next to its
+//! `cargo run --release -p coop-bench -- [codecs] [pubsub] [wire] [signed] [links] [sim] [--quick]`: coop's figures, each next to its
 //! reference and the ratio, from one run, with the machine and the versions they were
 //! measured with (BENCHMARKS.md holds the tables it printed).
 
@@ -11,12 +11,13 @@ mod sim;
 mod timing;
 #[path = "../../codecs/benches/support/typical.rs"]
 mod typical;
+mod wire;
 
 use std::process::ExitCode;
 use std::time::Duration;
 
 /// The sections, in the order they print.
-const SECTIONS: [&str; 5] = ["codecs", "pubsub", "signed", "links", "sim"];
+const SECTIONS: [&str; 6] = ["codecs", "pubsub", "wire", "signed", "links", "sim"];
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -64,6 +65,7 @@ fn main() -> ExitCode {
         let report = match section {
             "codecs" => codecs::run(rounds, round).map_err(|e| e.to_string()),
             "pubsub" => pubsub::run(sizes).map_err(|e| e.to_string()),
+            "wire" => wire::run().map_err(|e| e.to_string()),
             "signed" => pubsub::run_signed(sizes).map_err(|e| e.to_string()),
             "links" => pubsub::run_links(sizes).map_err(|e| e.to_string()),
             "sim" if quick => sim::run(&[(100, 10), (1000, 3)], 2).map_err(|e| e.to_string()),

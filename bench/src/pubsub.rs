@@ -3,6 +3,8 @@
 //! - CAM throughput: `Station::publish` → `Station::on::<Cam>` callback (decoded, checked)
 //!   against `Publisher::put` → callback subscriber of bytes of the same size, both with
 //!   `CongestionControl::Block` so that nothing is dropped and every message counts;
+//! - each half of that path alone, raw Zenoh on the other side: `publish` → a raw callback,
+//!   and a raw `put` of coop's bytes → `on::<Cam>`, which shows where coop's cost lies;
 //! - the same through a queued subscription (`Station::subscribe` read by a tokio task);
 //! - the same to a site-wide subscriber, whose key expression has a wildcard, against a raw
 //!   subscriber with a wildcard (Zenoh matches such samples anew each time, unless the
@@ -42,7 +44,7 @@ use zenoh::qos::CongestionControl;
 
 pub(crate) type Error = Box<dyn std::error::Error + Send + Sync>;
 
-fn cam(station: u32, n: u16) -> Message {
+pub(crate) fn cam(station: u32, n: u16) -> Message {
     Message::Cam(Cam {
         station_id: StationId(station),
         generation_time: GenerationTime(n),
@@ -157,7 +159,7 @@ async fn session_pair() -> Result<(zenoh::Session, zenoh::Session), Error> {
     Ok((a, b))
 }
 
-async fn wait_matching(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), Error> {
+pub(crate) async fn wait_matching(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), Error> {
     let deadline = Instant::now() + Duration::from_secs(10);
     while !publisher.matching_status().await?.matching() {
         if Instant::now() > deadline {
@@ -171,14 +173,14 @@ async fn wait_matching(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), E
 /// Messages counted as they arrive, with a wake-up for whoever waits for the last: a
 /// waiter that polled would take the receiving threads' processor time (two cores here)
 /// while they drain what the sender queued.
-struct Arrivals {
+pub(crate) struct Arrivals {
     count: AtomicU64,
     target: u64,
     all_in: tokio::sync::Notify,
 }
 
 impl Arrivals {
-    fn new(target: u64) -> Arc<Self> {
+    pub(crate) fn new(target: u64) -> Arc<Self> {
         Arc::new(Self {
             count: AtomicU64::new(0),
             target,
@@ -186,13 +188,13 @@ impl Arrivals {
         })
     }
 
-    fn arrived(&self) {
+    pub(crate) fn arrived(&self) {
         if self.count.fetch_add(1, Ordering::AcqRel) + 1 == self.target {
             self.all_in.notify_one();
         }
     }
 
-    async fn wait(&self, what: &str) -> Result<(), Error> {
+    pub(crate) async fn wait(&self, what: &str) -> Result<(), Error> {
         let all_in = self.all_in.notified();
         if tokio::time::timeout(Duration::from_secs(60), all_in)
             .await
@@ -203,6 +205,25 @@ impl Arrivals {
         }
         Ok(())
     }
+}
+
+/// A raw subscriber on `session` that counts `n` samples, touching their bytes as a
+/// decoder would have to.
+pub(crate) async fn counting_subscriber(
+    session: &zenoh::Session,
+    key_expr: String,
+    n: u64,
+) -> Result<(zenoh::pubsub::Subscriber<()>, Arc<Arrivals>), Error> {
+    let count = Arrivals::new(n);
+    let counter = Arc::clone(&count);
+    let subscriber = session
+        .declare_subscriber(key_expr)
+        .callback(move |sample| {
+            std::hint::black_box(sample.payload().to_bytes().len());
+            counter.arrived();
+        })
+        .await?;
+    Ok((subscriber, count))
 }
 
 /// How a raw subscriber subscribes.
@@ -238,16 +259,7 @@ async fn raw_throughput(
         Subscribed::WildcardKeyDeclared => Some(b.declare_keyexpr(key.clone()).await?),
         Subscribed::Exact | Subscribed::Wildcard => None,
     };
-    let count = Arrivals::new(n);
-    let counter = Arc::clone(&count);
-    let _subscriber = b
-        .declare_subscriber(key_expr)
-        .callback(move |sample| {
-            // Touch the bytes, as a decoder would have to.
-            std::hint::black_box(sample.payload().to_bytes().len());
-            counter.arrived();
-        })
-        .await?;
+    let (_subscriber, count) = counting_subscriber(b, key_expr, n).await?;
     let publisher = a
         .declare_publisher(key)
         .congestion_control(CongestionControl::Block);
@@ -347,19 +359,7 @@ async fn typed_throughput(
         })?;
         (Some(listener), None)
     };
-    let probe = cam(sender.id().0, 0);
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while !sender.has_subscribers(&coop::keys::Topic::of(&probe))? {
-        if Instant::now() > deadline {
-            return Err("no typed subscriber matched".into());
-        }
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
-    let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
-    let started = Instant::now();
-    for i in 0..n {
-        sender.publish(&messages[(i % 1024) as usize])?;
-    }
+    let started = publish_cams(sender, n).await?;
     count
         .wait(if queued { "queued" } else { "callback" })
         .await
@@ -372,6 +372,75 @@ async fn typed_throughput(
         return Err("the queued reader fell behind and lost messages".into());
     }
     Ok(rate)
+}
+
+/// Waits until someone subscribes to `sender`'s CAMs (10 s at most).
+pub(crate) async fn cams_subscribed(sender: &Station) -> Result<(), Error> {
+    let topic = coop::keys::Topic::of(&cam(sender.id().0, 0));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !sender.has_subscribers(&topic)? {
+        if Instant::now() > deadline {
+            return Err(format!("no subscriber to the CAMs of {} matched", sender.id()).into());
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    Ok(())
+}
+
+/// Publishes `n` CAMs of `sender` back to back, once they have a subscriber; returns when
+/// the first went.
+async fn publish_cams(sender: &Station, n: u64) -> Result<Instant, Error> {
+    cams_subscribed(sender).await?;
+    let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
+    let started = Instant::now();
+    for i in 0..n {
+        sender.publish(&messages[(i % 1024) as usize])?;
+    }
+    Ok(started)
+}
+
+/// The sending half alone: CAMs per second from `Station::publish` to a raw callback
+/// subscriber of the station's key, which only counts the bytes.
+async fn publish_to_raw(sender: &Station, b: &zenoh::Session, n: u64) -> Result<f64, Error> {
+    let key = coop::keys::Topic::of(&cam(sender.id().0, 0)).key(sender.site());
+    let (_subscriber, count) = counting_subscriber(b, key, n).await?;
+    let started = publish_cams(sender, n).await?;
+    count.wait("coop publish → raw").await?;
+    Ok(n as f64 / started.elapsed().as_secs_f64())
+}
+
+/// The receiving half alone: CAMs of station `id` per second from a raw `put` of coop's
+/// UPER bytes on the station's key to `on::<Cam>`, decoded and checked.
+async fn raw_to_callback(
+    a: &zenoh::Session,
+    receiver: &Station,
+    id: u32,
+    n: u64,
+) -> Result<f64, Error> {
+    let count = Arrivals::new(n);
+    let counter = Arc::clone(&count);
+    let _listener = receiver.on::<Cam, _>(Scope::Station(StationId(id)), move |cam| {
+        std::hint::black_box(cam.message.generation_time);
+        counter.arrived();
+    })?;
+    let key = coop::keys::Topic::of(&cam(id, 0)).key(receiver.site());
+    let publisher = a
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Block)
+        .await?;
+    wait_matching(&publisher).await?;
+    let payloads: Vec<Vec<u8>> = (0..1024).map(|n| Uper.encode(&cam(id, n))).collect();
+    let started = Instant::now();
+    for i in 0..n {
+        publisher
+            .put(payloads[(i % 1024) as usize].clone())
+            .wait()?;
+    }
+    count
+        .wait("raw → on::<Cam>")
+        .await
+        .map_err(|error| format!("{error}; the receiver: {:?}", receiver.stats()))?;
+    Ok(n as f64 / started.elapsed().as_secs_f64())
 }
 
 /// Round-trip times in microseconds, sorted.
@@ -534,7 +603,7 @@ impl Sizes {
 }
 
 /// Runs `section` on a runtime of two worker threads, as a station on this machine would.
-fn on_runtime(
+pub(crate) fn on_runtime(
     section: impl std::future::Future<Output = Result<String, Error>>,
 ) -> Result<String, Error> {
     tokio::runtime::Builder::new_multi_thread()
@@ -585,6 +654,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
 
     let (mut raw, mut typed, mut queued) = (Vec::new(), Vec::new(), Vec::new());
     let mut raw_encoded = Vec::new();
+    // The two halves of the typed path, each against raw Zenoh on the other side.
+    let (mut sending_half, mut receiving_half) = (Vec::new(), Vec::new());
     let (mut raw_wildcard, mut raw_declared, mut typed_site) = (Vec::new(), Vec::new(), Vec::new());
     // UPER travels as Zenoh's default encoding; this names it in full, as the other codecs
     // are named, to show what naming costs.
@@ -592,7 +663,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     for round in 0..rounds {
         // A sender of its own per measurement, for the same reason as the raw keys.
         let sender = |id| station(&a, id, 1, true);
-        let id = 100 + 3 * round as u32;
+        let id = 100 + 5 * round as u32;
         let exact = |id| Scope::Station(StationId(id));
         raw.push(raw_throughput(&a, &b, cam_size, n, round, None, Subscribed::Exact).await?);
         raw_encoded.push(
@@ -608,6 +679,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
             .await?,
         );
         typed.push(typed_throughput(&sender(id).await?, &receiver, n, false, exact(id)).await?);
+        sending_half.push(publish_to_raw(&sender(id + 3).await?, &b, n).await?);
+        receiving_half.push(raw_to_callback(&a, &receiver, id + 4, n).await?);
         let queued_sender = sender(id + 1).await?;
         queued.push(typed_throughput(&queued_sender, &receiver, n, true, exact(id + 1)).await?);
         drop(queued_sender);
@@ -641,6 +714,16 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
             typed_ratio,
         ),
         (
+            "  its sending half: publish → raw callback",
+            median(sending_half.clone()),
+            paired(&sending_half, &raw),
+        ),
+        (
+            "  its receiving half: raw put → on::<Cam>",
+            median(receiving_half.clone()),
+            paired(&receiving_half, &raw),
+        ),
+        (
             "coop publish → subscribe",
             median(queued.clone()),
             paired(&queued, &raw),
@@ -654,13 +737,13 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     );
     let _ = writeln!(
         out,
-        "  {:<32} {raw_median:>10.0}",
+        "  {:<42} {raw_median:>10.0}",
         "raw zenoh put → callback"
     );
     for (name, rate, (ratio, low, high)) in rows {
         let _ = write!(
             out,
-            "  {name:<32} {rate:>10.0}   ratio {ratio:.2}× ({low:.2}–{high:.2})"
+            "  {name:<42} {rate:>10.0}   ratio {ratio:.2}× ({low:.2}–{high:.2})"
         );
         if name == "coop publish → on::<Cam>" {
             let _ = write!(
