@@ -63,6 +63,7 @@ fn write_motion(w: &mut BitWriter<'_>, motion: &Motion) {
     w.bounded(*longitudinal_acceleration);
 }
 
+#[inline(always)]
 fn read_motion(r: &mut BitReader<'_>) -> Result<Motion, DecodeError> {
     let extended = r.bool("extension")?;
     let motion = Motion {

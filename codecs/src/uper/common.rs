@@ -1,4 +1,11 @@
 //! Containers and types that several messages share.
+//!
+//! Each is inlined into the messages that use it (`#[inline(always)]`): called, it takes
+//! the reader or writer by `&mut`, whose state then goes to memory and back at each call;
+//! inlined, it stays in registers. That took 15 % of the instructions of an encode and of
+//! a decode, on the typical message of each type (callgrind). Left to itself, the
+//! compiler inlined some and not others, and changed its mind when the code round them
+//! changed: inlining only the readers made the CPM's writer a quarter slower.
 
 use coop_core::codes::StationType;
 use coop_core::message::ManeuverContainer;
@@ -8,11 +15,13 @@ use super::bits::{BitReader, BitWriter, within};
 use crate::DecodeError;
 
 /// The extension bit of an extensible SEQUENCE. This version adds nothing, so it is 0.
+#[inline(always)]
 pub(super) fn write_no_extensions(w: &mut BitWriter<'_>) {
     w.bool(false);
 }
 
 /// Reads past extension additions when a newer sender included some.
+#[inline(always)]
 pub(super) fn skip_extensions_if(r: &mut BitReader<'_>, extended: bool) -> Result<(), DecodeError> {
     if extended {
         r.skip_extension_additions()?;
@@ -21,6 +30,7 @@ pub(super) fn skip_extensions_if(r: &mut BitReader<'_>, extended: bool) -> Resul
 }
 
 /// ReferencePosition ::= SEQUENCE { x, y, z OPTIONAL } (no extension marker).
+#[inline(always)]
 pub(super) fn write_position(w: &mut BitWriter<'_>, position: &Position) {
     let Position { x, y, z } = position;
     w.bool(z.is_some());
@@ -31,6 +41,7 @@ pub(super) fn write_position(w: &mut BitWriter<'_>, position: &Position) {
     }
 }
 
+#[inline(always)]
 pub(super) fn read_position(
     r: &mut BitReader<'_>,
     name: &'static str,
@@ -46,12 +57,14 @@ pub(super) fn read_position(
 }
 
 /// RelativePosition ::= SEQUENCE { dx, dy }.
+#[inline(always)]
 pub(super) fn write_offset(w: &mut BitWriter<'_>, offset: &Offset) {
     let Offset { dx, dy } = offset;
     w.bounded(*dx);
     w.bounded(*dy);
 }
 
+#[inline(always)]
 pub(super) fn read_offset(
     r: &mut BitReader<'_>,
     name: &'static str,
@@ -65,6 +78,7 @@ pub(super) fn read_offset(
 }
 
 /// BasicContainer ::= SEQUENCE { stationType, currentPosition, ... }.
+#[inline(always)]
 pub(super) fn write_basic_container(
     w: &mut BitWriter<'_>,
     station_type: StationType,
@@ -75,6 +89,7 @@ pub(super) fn write_basic_container(
     write_position(w, position);
 }
 
+#[inline(always)]
 pub(super) fn read_basic_container(
     r: &mut BitReader<'_>,
 ) -> Result<(StationType, Position), DecodeError> {
@@ -86,6 +101,7 @@ pub(super) fn read_basic_container(
 }
 
 /// ManeuverContainer ::= SEQUENCE { idIntersection, direction, entryArm, ... }.
+#[inline(always)]
 pub(super) fn write_maneuver(w: &mut BitWriter<'_>, maneuver: &ManeuverContainer) {
     let ManeuverContainer {
         id_intersection,
@@ -98,6 +114,7 @@ pub(super) fn write_maneuver(w: &mut BitWriter<'_>, maneuver: &ManeuverContainer
     w.bounded(*entry_arm);
 }
 
+#[inline(always)]
 pub(super) fn read_maneuver(r: &mut BitReader<'_>) -> Result<ManeuverContainer, DecodeError> {
     let extended = r.bool("extension")?;
     let id_intersection = r.bounded("id_intersection")?;

@@ -72,6 +72,7 @@ fn read_kind(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError> {
     read_version_and_id(r).map_err(within("header"))
 }
 
+#[inline(always)]
 fn read_version_and_id(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError> {
     // Both fields are 8 bits, so the casts cannot truncate.
     let version = r.bits(8, "protocol_version")? as u8;
