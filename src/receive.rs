@@ -129,9 +129,10 @@ pub fn decode_with(
     let kind = topic
         .kind()
         .ok_or_else(|| ReceiveError::PresenceKey(format!("{topic:?}")))?;
-    let codec = codec_id
-        .codec()
-        .ok_or(ReceiveError::CodecNotBuilt(codec_id))?;
+    // Not `ok_or`: that builds, then drops, an error for every sample.
+    let Some(codec) = codec_id.codec() else {
+        return Err(ReceiveError::CodecNotBuilt(codec_id));
+    };
     let message = codec.decode_expecting(payload, kind)?;
     let sender = topic.publisher();
     if message.station_id() != sender {

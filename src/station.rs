@@ -727,7 +727,7 @@ impl Station {
     fn queue<T: Send + 'static>(
         &self,
         selections: &[Selection],
-        convert: fn(Message) -> Option<T>,
+        convert: impl Fn(Message) -> Option<T> + Send + Sync + 'static,
     ) -> Result<Subscription<T>, StationError> {
         let (sender, receiver) = mpsc::channel(self.inner.queue_capacity);
         let room = sender.clone();
@@ -755,7 +755,7 @@ impl Station {
     fn listen<T: Send + 'static>(
         &self,
         selections: &[Selection],
-        convert: fn(Message) -> Option<T>,
+        convert: impl Fn(Message) -> Option<T> + Send + Sync + 'static,
         room: impl Fn() -> bool + Send + Sync + 'static,
         sink: impl Fn(Received<T>) -> Handed + Send + Sync + 'static,
     ) -> Result<Vec<Declaration>, StationError> {
