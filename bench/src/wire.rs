@@ -113,6 +113,9 @@ async fn bytes_per_message(
     tokio::time::sleep(Duration::from_millis(200)).await;
     let before = relay.forwarded();
     let mut tick = tokio::time::interval(Duration::from_millis(1));
+    // A tick missed while the machine was busy is not made up by a burst, which Zenoh
+    // would send in one batch.
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     for n in 0..MESSAGES {
         tick.tick().await;
         send(n as u16)?;

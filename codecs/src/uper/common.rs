@@ -1,11 +1,11 @@
 //! Containers and types that several messages share.
 //!
-//! Each is inlined into the messages that use it (`#[inline(always)]`): called, it takes
+//! Each is inlined into the messages that use it (`#[inline(always)]`). Called, it takes
 //! the reader or writer by `&mut`, whose state then goes to memory and back at each call;
-//! inlined, it stays in registers. That took 15 % of the instructions of an encode and of
-//! a decode, on the typical message of each type (callgrind). Left to itself, the
-//! compiler inlined some and not others, and changed its mind when the code round them
-//! changed: inlining only the readers made the CPM's writer a quarter slower.
+//! inlined, the state stays in registers. Inlining took 15 % off the instructions of an
+//! encode and of a decode, on the typical message of each type (callgrind). Left to
+//! itself, the compiler inlined some and not others, and changed its mind when the code
+//! round them changed: inlining only the readers made the CPM's writer a quarter slower.
 
 use coop_core::codes::StationType;
 use coop_core::message::ManeuverContainer;
