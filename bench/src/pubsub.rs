@@ -5,9 +5,10 @@
 //!   `CongestionControl::Block` so that nothing is dropped and every message counts;
 //! - each half of that path alone, raw Zenoh on the other side: `publish` → a raw callback,
 //!   and a raw `put` of coop's bytes → `on::<Cam>`, which shows where coop's cost lies;
-//! - the same through a queued subscription (`Station::subscribe` read by a tokio task);
-//! - the same to a site-wide subscriber, whose key expression has a wildcard, against a raw
-//!   subscriber with a wildcard (Zenoh matches such samples anew each time, unless the
+//! - the CAM throughput through a queued subscription (`Station::subscribe` read by a
+//!   tokio task);
+//! - `on::<Cam>` as a site-wide subscriber, whose key expression has a wildcard, against a
+//!   raw subscriber with a wildcard (Zenoh matches such samples anew each time, unless the
 //!   receiving session declared their key, which coop's transport does) and against the
 //!   raw exact key;
 //! - MCM → ACK_MCM round trip, back to back and at 10 Hz, against a raw ping/pong with the
@@ -15,7 +16,8 @@
 //! - what mutual TLS costs a link: raw throughput and round trips over QUIC with mutual TLS
 //!   (one stream, as coop configures it) against the same over plain TCP.
 //!
-//! Three sections of `coop-bench`: `pubsub` (the first four), `signed` and `links`.
+//! Three sections of `coop-bench`: `pubsub` (the first five), `signed` and `links` (the
+//! last).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, mpsc};
