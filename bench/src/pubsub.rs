@@ -143,21 +143,23 @@ async fn mutual_tls_session_pair(
     Ok((a, b))
 }
 
+/// A peer with multicast scouting off, whose `key` (`listen/endpoints` or
+/// `connect/endpoints`) is TCP loopback on `port`.
+pub(crate) fn loopback_peer(key: &str, port: u16) -> Result<zenoh::Config, Error> {
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"peer\"")?;
+    config.insert_json5("scouting/multicast/enabled", "false")?;
+    config.insert_json5(key, &format!("[\"tcp/127.0.0.1:{port}\"]"))?;
+    Ok(config)
+}
+
 /// Two peers joined over TCP loopback.
 async fn session_pair() -> Result<(zenoh::Session, zenoh::Session), Error> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?
         .local_addr()?
         .port();
-    let endpoint = format!("[\"tcp/127.0.0.1:{port}\"]");
-    let config = |key: &str| -> Result<zenoh::Config, Error> {
-        let mut config = zenoh::Config::default();
-        config.insert_json5("mode", "\"peer\"")?;
-        config.insert_json5("scouting/multicast/enabled", "false")?;
-        config.insert_json5(key, &endpoint)?;
-        Ok(config)
-    };
-    let a = zenoh::open(config("listen/endpoints")?).await?;
-    let b = zenoh::open(config("connect/endpoints")?).await?;
+    let a = zenoh::open(loopback_peer("listen/endpoints", port)?).await?;
+    let b = zenoh::open(loopback_peer("connect/endpoints", port)?).await?;
     Ok((a, b))
 }
 

@@ -21,7 +21,8 @@ use coop::{Cam, Message};
 use std::fmt::Write as _;
 
 use crate::pubsub::{
-    Arrivals, Error, cam, cams_subscribed, counting_subscriber, on_runtime, wait_matching,
+    Arrivals, Error, cam, cams_subscribed, counting_subscriber, loopback_peer, on_runtime,
+    wait_matching,
 };
 
 /// CAMs per figure.
@@ -87,16 +88,9 @@ fn copy(mut from: TcpStream, mut to: TcpStream, count: Option<&AtomicU64>) {
 /// the relay.
 async fn relayed_pair() -> Result<(zenoh::Session, zenoh::Session, Relay), Error> {
     let port = TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-    let config = |key: &str, port: u16| -> Result<zenoh::Config, Error> {
-        let mut config = zenoh::Config::default();
-        config.insert_json5("mode", "\"peer\"")?;
-        config.insert_json5("scouting/multicast/enabled", "false")?;
-        config.insert_json5(key, &format!("[\"tcp/127.0.0.1:{port}\"]"))?;
-        Ok(config)
-    };
-    let receiving = zenoh::open(config("listen/endpoints", port)?).await?;
+    let receiving = zenoh::open(loopback_peer("listen/endpoints", port)?).await?;
     let relay = Relay::start(port)?;
-    let mut sending = config("connect/endpoints", relay.port)?;
+    let mut sending = loopback_peer("connect/endpoints", relay.port)?;
     sending.insert_json5("listen/endpoints", "[]")?;
     let sending = zenoh::open(sending).await?;
     Ok((sending, receiving, relay))
