@@ -763,10 +763,13 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let typed_site = median(typed_site);
     // What coop adds on the receiving thread, apart from the hand-over: the checks and
     // the decode of `coop::receive`, timed alone on one CAM sample.
+    // Where one thread limits the rate, the aim leaves coop this much of its time per message.
+    let per_message = 1e9 / raw;
     let _ = writeln!(
         out,
-        "  per message: raw zenoh {:.0} ns (1 / throughput); what coop adds on the receiving thread, timed alone:",
-        1e9 / raw
+        "  per message: raw zenoh {per_message:.0} ns (1 / throughput); at {THROUGHPUT_AIM}×, a thread that \
+         limits the rate has {:.0} ns for coop.\n  What coop adds on the receiving thread, timed alone:",
+        per_message * (1.0 / THROUGHPUT_AIM - 1.0)
     );
     let _ = write!(out, "{}", receive_breakdown(receiver.site())?);
     let _ = writeln!(
@@ -848,7 +851,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
 
 /// What coop does with a CAM sample before its callback, each part timed alone (ns): the
 /// key parsed (and found in a subscription's cache), the encoding looked up, the bytes decoded, the whole of it with the checks
-/// that the message belongs on its key, and the receive time read from the clock.
+/// that the message belongs on its key, and the receive time read from the clock (with the
+/// exact wall clock's time beside it).
 fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
     use coop::codec::CodecId;
     use coop::receive::{decode_sample, parse_key};
@@ -880,6 +884,9 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
         ));
     };
     let mut clock = || {
+        black_box(coop::transport::clock::arrival_time());
+    };
+    let mut system_clock = || {
         black_box(std::time::SystemTime::now());
     };
     let times = crate::timing::interleaved(
@@ -890,6 +897,7 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
             &mut decode,
             &mut whole,
             &mut clock,
+            &mut system_clock,
         ],
         9,
         Duration::from_millis(20),
@@ -901,7 +909,8 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
         "encoding looked up",
         "UPER decode",
         "all of coop::receive (the three, and the key checked against the message)",
-        "receive time (SystemTime::now)",
+        "receive time (coop_transport::clock::arrival_time)",
+        "  the exact wall clock instead (SystemTime::now)",
     ]
     .iter()
     .zip(times)

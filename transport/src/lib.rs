@@ -15,6 +15,8 @@
 
 #![forbid(unsafe_code)]
 
+#[cfg(feature = "zenoh")]
+pub mod clock;
 pub mod keyexpr;
 pub mod memory;
 mod qos;
@@ -36,8 +38,9 @@ pub struct Delivery<'a> {
     pub payload: &'a [u8],
     /// The content type it was published with (for coop, the codec's).
     pub encoding: &'a str,
-    /// When it arrived, on the transport's clock: since the Unix epoch for Zenoh, the bus
-    /// clock for the memory backend.
+    /// When it arrived, on the transport's clock: since the Unix epoch for Zenoh (counted
+    /// from the CPU's counter, within microseconds of the wall clock; see `clock`), the
+    /// bus clock for the memory backend.
     pub received_at: Duration,
 }
 

@@ -20,7 +20,7 @@ use std::borrow::Cow;
 use std::collections::HashSet;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, OnceLock, Weak, mpsc};
-use std::time::{Duration, SystemTime};
+use std::time::Duration;
 
 use zenoh::Wait;
 use zenoh::bytes::{Encoding, ZBytes};
@@ -30,6 +30,7 @@ use zenoh::sample::SampleKind;
 
 use coop_core::keys::DEFAULT_CONTENT_TYPE;
 
+use crate::clock::{self, arrival_time, wall_now};
 use crate::keyexpr::validate_key;
 use crate::{
     Declaration, Delivery, Handler, PresenceEvent, PresenceHandler, QosClass, Transport,
@@ -293,6 +294,7 @@ impl ZenohTransport {
 
     /// Wraps a session opened elsewhere.
     pub fn from_session(session: zenoh::Session, block_when_congested: bool) -> Self {
+        clock::calibrate(); // here, not on a reception thread at the first sample
         Self {
             keys: Arc::new(WildcardKeys::new(session.clone())),
             session,
@@ -327,13 +329,6 @@ pub fn priority(qos: QosClass) -> Priority {
         QosClass::Alert => Priority::InteractiveHigh,
         QosClass::Awareness => Priority::Data,
     }
-}
-
-/// The time now since the Unix epoch.
-fn wall_now() -> Duration {
-    SystemTime::now()
-        .duration_since(SystemTime::UNIX_EPOCH)
-        .unwrap_or_default()
 }
 
 /// The Zenoh encoding that a sample of `content_type` travels with. coop's wire default
@@ -544,7 +539,7 @@ impl Transport for ZenohTransport {
                         key: sample.key_expr().as_str(),
                         payload: &payload,
                         encoding,
-                        received_at: wall_now(),
+                        received_at: arrival_time(),
                     });
                 });
             })

@@ -1,0 +1,198 @@
+//! The wall-clock time at which a sample arrived, read cheaply.
+//!
+//! After the decode, reading `SystemTime::now` is the largest thing coop does to a sample
+//! on Zenoh's reception thread (`coop-bench pubsub` times each part; BENCHMARKS.md). So a
+//! sample's arrival is read from the CPU's counter instead (through `quanta`: the TSC
+//! where it is invariant, the monotonic clock where it is not) and added to the last
+//! exact reading of the wall clock. Each thread takes an exact reading again after
+//! [`REANCHOR`] of counter, so what the two clocks drift apart meanwhile (the counter's
+//! calibration, NTP slewing the wall clock, a step of it) lasts 100 ms at most and is
+//! microseconds, where the messages' own times are milliseconds.
+
+use std::cell::Cell;
+use std::sync::OnceLock;
+use std::time::{Duration, SystemTime};
+
+/// How long a thread goes on counting from one exact reading of the wall clock.
+pub const REANCHOR: Duration = Duration::from_millis(100);
+
+/// A pair of readings (counter, wall clock) further apart than this was interrupted
+/// between the two: it is taken again.
+const TIGHT: Duration = Duration::from_micros(20);
+
+/// The wall-clock time now since the Unix epoch, read exactly.
+pub fn wall_now() -> Duration {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .unwrap_or_default()
+}
+
+/// The wall-clock time now since the Unix epoch, from the counter (see the module docs).
+pub fn arrival_time() -> Duration {
+    ANCHOR.with(|anchor| time_at(counter(), anchor, wall_now))
+}
+
+/// Calibrates the counter now, where the first [`arrival_time`] would otherwise do it (a
+/// busy loop of up to 200 ms, on a reception thread).
+pub fn calibrate() {
+    counter();
+}
+
+fn counter() -> &'static quanta::Clock {
+    static COUNTER: OnceLock<quanta::Clock> = OnceLock::new();
+    COUNTER.get_or_init(quanta::Clock::new)
+}
+
+/// A reading of the counter and of the wall clock at the same moment.
+#[derive(Debug, Clone, Copy)]
+struct Anchor {
+    raw: u64,
+    wall: Duration,
+}
+
+thread_local! {
+    static ANCHOR: Cell<Option<Anchor>> = const { Cell::new(None) };
+}
+
+/// The time now on `clock`, counted from the thread's `anchor`, which is taken again from
+/// `wall` when it is [`REANCHOR`] old, or ahead of the counter (which moved to a core whose
+/// counter lags, or a mock that went back).
+fn time_at(
+    clock: &quanta::Clock,
+    anchor: &Cell<Option<Anchor>>,
+    wall: impl Fn() -> Duration,
+) -> Duration {
+    let raw = clock.raw();
+    if let Some(last) = anchor.get()
+        && raw >= last.raw
+    {
+        let since = clock.delta(last.raw, raw);
+        if since < REANCHOR {
+            return last.wall + since;
+        }
+    }
+    let fresh = exact(clock, wall);
+    anchor.set(Some(fresh));
+    fresh.wall
+}
+
+/// A reading of both clocks, the counter's taken on either side of the wall clock's; a
+/// pair that something came between is taken again, twice at most.
+fn exact(clock: &quanta::Clock, wall: impl Fn() -> Duration) -> Anchor {
+    let take = || {
+        let before = clock.raw();
+        let wall = wall();
+        let after = clock.raw();
+        let anchor = Anchor {
+            raw: before + after.saturating_sub(before) / 2,
+            wall,
+        };
+        (anchor, clock.delta(before, after) <= TIGHT)
+    };
+    let (mut anchor, mut tight) = take();
+    for _ in 0..2 {
+        if tight {
+            break;
+        }
+        (anchor, tight) = take();
+    }
+    anchor
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    /// A wall clock that reads what the test sets, and counts its readings.
+    #[derive(Default)]
+    struct Wall {
+        nanos: AtomicU64,
+        read: AtomicU64,
+    }
+
+    impl Wall {
+        fn read(&self) -> Duration {
+            self.read.fetch_add(1, Ordering::Relaxed);
+            Duration::from_nanos(self.nanos.load(Ordering::Relaxed))
+        }
+    }
+
+    #[test]
+    fn counts_from_the_last_exact_reading_and_takes_another_after_a_while() {
+        let (clock, counter) = quanta::Clock::mock();
+        let wall = Arc::new(Wall::default());
+        let anchor = Cell::new(None);
+        let at = || time_at(&clock, &anchor, || wall.read());
+
+        counter.increment(1_000);
+        wall.nanos.store(5_000_000_000, Ordering::Relaxed);
+        assert_eq!(at(), Duration::from_secs(5));
+        assert_eq!(wall.read.load(Ordering::Relaxed), 1);
+
+        // The wall clock is not read again within REANCHOR: the counter's 3 ms are added.
+        wall.nanos.store(9_000_000_000, Ordering::Relaxed);
+        counter.increment(3_000_000);
+        assert_eq!(at(), Duration::from_secs(5) + Duration::from_millis(3));
+        assert_eq!(wall.read.load(Ordering::Relaxed), 1);
+
+        // After it, the wall clock is read again, and what it did meanwhile (here a step)
+        // is taken up.
+        counter.increment(REANCHOR.as_nanos() as u64);
+        assert_eq!(at(), Duration::from_secs(9));
+        assert_eq!(wall.read.load(Ordering::Relaxed), 2);
+        counter.increment(1);
+        assert_eq!(at(), Duration::from_secs(9) + Duration::from_nanos(1));
+        assert_eq!(wall.read.load(Ordering::Relaxed), 2);
+    }
+
+    #[test]
+    fn a_counter_behind_its_anchor_takes_a_fresh_one_rather_than_stand_still() {
+        let (clock, counter) = quanta::Clock::mock();
+        let wall = Arc::new(Wall::default());
+        let anchor = Cell::new(None);
+        let at = || time_at(&clock, &anchor, || wall.read());
+
+        counter.increment(1_000_000);
+        wall.nanos.store(1_000, Ordering::Relaxed);
+        assert_eq!(at(), Duration::from_nanos(1_000));
+        counter.decrement(500_000);
+        wall.nanos.store(2_000, Ordering::Relaxed);
+        assert_eq!(at(), Duration::from_nanos(2_000));
+        assert_eq!(wall.read.load(Ordering::Relaxed), 2);
+    }
+
+    #[test]
+    fn keeps_to_the_wall_clock_on_every_thread() {
+        calibrate();
+        let threads: Vec<_> = (0..2)
+            .map(|_| {
+                std::thread::spawn(|| {
+                    // Over three times REANCHOR, so that each thread anchors again.
+                    let until = std::time::Instant::now() + 3 * REANCHOR + REANCHOR / 2;
+                    let mut worst = Duration::ZERO;
+                    while std::time::Instant::now() < until {
+                        let before = wall_now();
+                        let arrived = arrival_time();
+                        let after = wall_now();
+                        let off = if arrived < before {
+                            before - arrived
+                        } else {
+                            arrived.saturating_sub(after)
+                        };
+                        worst = worst.max(off);
+                    }
+                    worst
+                })
+            })
+            .collect();
+        for thread in threads {
+            let worst = thread.join().unwrap();
+            assert!(
+                worst < Duration::from_millis(1),
+                "off the wall clock by {worst:?}"
+            );
+        }
+    }
+}
