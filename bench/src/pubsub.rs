@@ -850,9 +850,10 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
 }
 
 /// What coop does with a CAM sample before its callback, each part timed alone (ns): the
-/// key parsed (and found in a subscription's cache), the encoding looked up, the bytes decoded, the whole of it with the checks
-/// that the message belongs on its key, and the receive time read from the clock (with the
-/// exact wall clock's time beside it).
+/// key parsed (and through a subscription's cache: the same key again, and many keys in
+/// turn, which it does not hold), the encoding looked up, the bytes decoded, the whole of
+/// it with the checks that the message belongs on its key, and the receive time read from
+/// the clock (with the exact wall clock's time beside it).
 fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
     use coop::codec::CodecId;
     use coop::receive::{decode_sample, parse_key};
@@ -869,6 +870,15 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
     let cache = coop::receive::KeyCache::default();
     let mut key_cached = || {
         let _ = black_box(cache.parse(black_box(&key)));
+    };
+    // A subscriber to the tiles round a robot hears the keys of many stations in turn.
+    let many: Vec<String> = (0..KEYS_IN_TURN)
+        .map(|n| coop::keys::Topic::of(&cam(100 + n, 0)).key(site))
+        .collect();
+    let mut next = 0;
+    let mut keys_in_turn = || {
+        next = (next + 1) % many.len();
+        let _ = black_box(cache.parse(black_box(&many[next])));
     };
     let mut encoding = || {
         black_box(CodecId::from_content_type(black_box(content_type)));
@@ -893,6 +903,7 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
         &mut [
             &mut key_parse,
             &mut key_cached,
+            &mut keys_in_turn,
             &mut encoding,
             &mut decode,
             &mut whole,
@@ -902,13 +913,17 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
         9,
         Duration::from_millis(20),
     );
+    let in_turn = format!(
+        "{KEYS_IN_TURN} stations' keys in turn through the same cache (a tile's subscriber)"
+    );
     let mut out = String::new();
     for (name, ns) in [
         "key parsed",
         "the same key through a subscription's cache (what a subscription does)",
+        &in_turn,
         "encoding looked up",
         "UPER decode",
-        "all of coop::receive (the three, and the key checked against the message)",
+        "all of coop::receive (key parsed, encoding, decode, the key checked against the message)",
         "receive time (coop_transport::clock::arrival_time)",
         "  the exact wall clock instead (SystemTime::now)",
     ]
@@ -919,6 +934,9 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
     }
     Ok(out)
 }
+
+/// How many stations' keys the breakdown's "keys in turn" cycles through.
+const KEYS_IN_TURN: u32 = 200;
 
 /// Issue 9's aims: typed throughput at least this fraction of raw Zenoh's, and a round
 /// trip (its median) at most this multiple of raw Zenoh's.
