@@ -6,8 +6,9 @@
 //! where it is invariant, the monotonic clock where it is not) and added to the last
 //! exact reading of the wall clock. Each thread takes an exact reading again after
 //! [`REANCHOR`] of counter, so what the two clocks drift apart meanwhile (the counter's
-//! calibration, NTP slewing the wall clock, a step of it) lasts 100 ms at most and is
-//! microseconds, where the messages' own times are milliseconds.
+//! calibration, NTP slewing the wall clock, a step of it, the counters of two cores that
+//! disagree) lasts 100 ms at most and is microseconds, where the messages' own times are
+//! milliseconds.
 
 use std::cell::Cell;
 use std::sync::OnceLock;
@@ -77,7 +78,8 @@ fn time_at(
 }
 
 /// A reading of both clocks, the counter's taken on either side of the wall clock's; a
-/// pair that something came between is taken again, twice at most.
+/// pair that something came between is taken again, twice at most, and the closest pair
+/// kept.
 fn exact(clock: &quanta::Clock, wall: impl Fn() -> Duration) -> Anchor {
     let take = || {
         let before = clock.raw();
@@ -87,16 +89,19 @@ fn exact(clock: &quanta::Clock, wall: impl Fn() -> Duration) -> Anchor {
             raw: before + after.saturating_sub(before) / 2,
             wall,
         };
-        (anchor, clock.delta(before, after) <= TIGHT)
+        (anchor, clock.delta(before, after))
     };
-    let (mut anchor, mut tight) = take();
+    let mut best = take();
     for _ in 0..2 {
-        if tight {
+        if best.1 <= TIGHT {
             break;
         }
-        (anchor, tight) = take();
+        let next = take();
+        if next.1 < best.1 {
+            best = next;
+        }
     }
-    anchor
+    best.0
 }
 
 #[cfg(test)]
@@ -161,6 +166,38 @@ mod tests {
         wall.nanos.store(2_000, Ordering::Relaxed);
         assert_eq!(at(), Duration::from_nanos(2_000));
         assert_eq!(wall.read.load(Ordering::Relaxed), 2);
+    }
+
+    #[test]
+    fn a_pair_of_readings_that_something_came_between_is_taken_again() {
+        let (clock, counter) = quanta::Clock::mock();
+        let anchor = Cell::new(None);
+        // Each wall-clock reading takes this long on the counter: three pairs all looser
+        // than TIGHT, of which the second is the closest and is kept.
+        let lengths = [5_000_000_u64, 1_000_000, 3_000_000];
+        let reads = AtomicU64::new(0);
+        let wall = || {
+            let n = reads.fetch_add(1, Ordering::Relaxed);
+            counter.increment(lengths[n as usize]);
+            Duration::from_secs(n + 1)
+        };
+        assert_eq!(time_at(&clock, &anchor, wall), Duration::from_secs(2));
+        assert_eq!(reads.load(Ordering::Relaxed), 3);
+        // Counted from the middle of the kept pair, whose reading was 2 s.
+        let kept = anchor.get().unwrap();
+        assert_eq!(kept.raw, 5_000_000 + 500_000);
+
+        // A tight pair is not taken again.
+        let (clock, counter) = quanta::Clock::mock();
+        let anchor = Cell::new(None);
+        let reads = AtomicU64::new(0);
+        let wall = || {
+            reads.fetch_add(1, Ordering::Relaxed);
+            counter.increment(1_000);
+            Duration::from_secs(7)
+        };
+        assert_eq!(time_at(&clock, &anchor, wall), Duration::from_secs(7));
+        assert_eq!(reads.load(Ordering::Relaxed), 1);
     }
 
     #[test]
