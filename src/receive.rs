@@ -77,10 +77,11 @@ pub fn parse_key(key: &str) -> Result<Topic, ReceiveError> {
     }
 }
 
-/// The topic of the key a subscription last saw, kept for the next sample: a subscriber
-/// to one station's CAMs sees the same key every time, and comparing it costs a fraction
-/// of parsing it. Shared by the threads that deliver to the subscription; one that finds
-/// it in use parses on its own rather than wait.
+/// The topic of the key a subscription with wildcards last saw, kept for the next sample:
+/// a subscriber to one station's CAMs under whatever tile it is in sees the same key
+/// until the station changes tiles, and comparing it costs a fraction of parsing it. Shared by the threads that
+/// deliver to the subscription; one that finds it in use parses on its own rather than
+/// wait.
 #[derive(Debug, Default)]
 pub struct KeyCache(std::sync::Mutex<Option<(String, Topic)>>);
 
@@ -109,6 +110,55 @@ impl KeyCache {
             None => *last = Some((key.to_owned(), topic)),
         }
         Ok(topic)
+    }
+}
+
+/// How a subscription learns the topic of each sample's key.
+#[derive(Debug)]
+pub enum SampleKeys {
+    /// A subscription to one key (its key expression has no wildcard), which is the only
+    /// key a transport hands it ([`Transport::subscribe`] delivers the keys its expression
+    /// includes): the topic is parsed once, when subscribing. The message is still checked
+    /// against it, as every sample's is.
+    ///
+    /// [`Transport::subscribe`]: coop_transport::Transport::subscribe
+    One {
+        /// The key subscribed to.
+        key: String,
+        /// Its topic.
+        topic: Topic,
+    },
+    /// A subscription with wildcards: each sample's key is parsed, the last one kept.
+    Many(KeyCache),
+}
+
+impl SampleKeys {
+    /// The way for a subscription to `key_expr`.
+    pub fn of_subscription(key_expr: &str) -> Self {
+        match parse_key(key_expr) {
+            Ok(topic) if !key_expr.contains('*') => Self::One {
+                key: key_expr.to_owned(),
+                topic,
+            },
+            _ => Self::Many(KeyCache::default()),
+        }
+    }
+
+    /// The topic of a sample's `key`.
+    ///
+    /// # Errors
+    /// Those of [`parse_key`], for a subscription with wildcards.
+    pub fn topic(&self, key: &str) -> Result<Topic, ReceiveError> {
+        match self {
+            Self::One {
+                key: subscribed,
+                topic,
+            } => {
+                debug_assert_eq!(key, subscribed, "a transport delivered another key");
+                Ok(*topic)
+            }
+            Self::Many(cache) => cache.parse(key),
+        }
     }
 }
 
@@ -204,6 +254,40 @@ mod tests {
         // A presence key is no message key, cached or not.
         assert!(matches!(
             cache.parse("coop/v1/hall/alive/iav/7"),
+            Err(ReceiveError::PresenceKey(_))
+        ));
+    }
+
+    #[test]
+    fn a_subscription_to_one_key_knows_its_topic_and_one_with_wildcards_parses() {
+        let site = Site::new("hall").unwrap();
+        let cam = Topic::Cam {
+            station: StationId(7),
+        };
+        let one = SampleKeys::of_subscription(&cam.key(&site));
+        assert!(matches!(one, SampleKeys::One { topic, .. } if topic == cam));
+        assert_eq!(one.topic(&cam.key(&site)).unwrap(), cam);
+
+        // The tiles a station's CAMs may come under, and every station's DENMs.
+        let tiles = SampleKeys::of_subscription("coop/v1/hall/tile/*/*/*/cam/7");
+        assert!(matches!(tiles, SampleKeys::Many(_)));
+        let tiled = Topic::TileCam {
+            tile: coop_core::keys::Tile {
+                size: 10,
+                x: 3,
+                y: -2,
+            },
+            station: StationId(7),
+        };
+        assert_eq!(tiles.topic(&tiled.key(&site)).unwrap(), tiled);
+        let denms = SampleKeys::of_subscription("coop/v1/hall/station/*/denm/*");
+        assert!(denms.topic("coop/v1/hall/station/x/denm/1").is_err());
+
+        // A key expression that is no message key (a presence key) is parsed per sample,
+        // which refuses each.
+        let presence = SampleKeys::of_subscription("coop/v1/hall/alive/iav/7");
+        assert!(matches!(
+            presence.topic("coop/v1/hall/alive/iav/7"),
             Err(ReceiveError::PresenceKey(_))
         ));
     }

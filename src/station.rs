@@ -46,7 +46,7 @@ use coop_transport::{
 };
 use tokio::sync::mpsc;
 
-use crate::receive::{KeyCache, ReceiveError, decode_for, decode_signed};
+use crate::receive::{ReceiveError, SampleKeys, decode_for, decode_signed};
 
 /// How many received messages a subscription holds for a reader that is behind; more are
 /// dropped and counted ([`StationStats::overflowed`]).
@@ -771,8 +771,8 @@ impl Station {
         let station = self.inner.station_id;
         let hear_own = self.inner.hear_own;
         let process = Arc::new(
-            move |delivery: Delivery<'_>, keys: &KeyCache, verifier: Option<&Mutex<Verifier>>| {
-                let topic = match keys.parse(delivery.key) {
+            move |delivery: Delivery<'_>, keys: &SampleKeys, verifier: Option<&Mutex<Verifier>>| {
+                let topic = match keys.topic(delivery.key) {
                     Ok(topic) => topic,
                     Err(error) => return counters.refuse(station, delivery.key, &error),
                 };
@@ -823,7 +823,7 @@ impl Station {
                 // Each subscription is handed its own copy of a sample, so each checks
                 // replays on its own: a copy for another is no replay.
                 let verifier = self.inner.verifier.clone().map(Mutex::new);
-                let keys = KeyCache::default();
+                let keys = SampleKeys::of_subscription(expr);
                 let process = Arc::clone(&process);
                 let handler: Handler = Arc::new(move |delivery: Delivery<'_>| {
                     process(delivery, &keys, verifier.as_ref());
