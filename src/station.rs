@@ -29,7 +29,7 @@
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Duration;
 
 use coop_codecs::{Codec, CodecId};
@@ -407,6 +407,7 @@ impl StationBuilder {
                 counters: Arc::default(),
                 presence: Mutex::new(presence),
                 publishers: Mutex::default(),
+                steady: Default::default(),
                 queue_capacity: self.queue_capacity,
                 hear_own: self.hear_own,
                 tiling: self.tiling,
@@ -509,6 +510,10 @@ struct Inner {
     counters: Arc<Counters>,
     presence: Mutex<Option<Declaration>>,
     publishers: Mutex<HashMap<Topic, Arc<dyn Publisher>, TopicHash>>,
+    /// The publishers of the station's own CAM and CPM keys (untiled), which it publishes
+    /// on again and again: found without the map's lock and used without counting a
+    /// reference, which took four atomic operations a message.
+    steady: [OnceLock<Box<dyn Publisher>>; 2],
     queue_capacity: usize,
     hear_own: bool,
     tiling: Option<Tiling>,
@@ -599,7 +604,16 @@ impl Station {
             return Err(PublishError::NoSigningKey);
         }
         let topic = Topic::of_tiled(message, inner.tiling);
-        let publisher = self.publisher(topic, QosClass::of(message.kind()))?;
+        let qos = QosClass::of(message.kind());
+        let kept;
+        let publisher: &dyn Publisher = match topic {
+            Topic::Cam { .. } => self.steady_publisher(&inner.steady[0], topic, qos)?,
+            Topic::Cpm { .. } => self.steady_publisher(&inner.steady[1], topic, qos)?,
+            _ => {
+                kept = self.publisher(topic, qos)?;
+                kept.as_ref()
+            }
+        };
         let mut payload = Vec::with_capacity(64);
         inner.codec.encode_into(message, &mut payload);
         if let Some(signer) = &inner.signer {
@@ -618,8 +632,8 @@ impl Station {
     /// The publisher of a topic, declared the first time. The lock is not held while
     /// publishing: a local subscriber's callback may publish in turn.
     fn publisher(&self, topic: Topic, qos: QosClass) -> Result<Arc<dyn Publisher>, TransportError> {
-        let inner = &*self.inner;
-        let mut publishers = inner
+        let mut publishers = self
+            .inner
             .publishers
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
@@ -629,17 +643,39 @@ impl Station {
         if publishers.len() >= MAX_PUBLISHERS {
             publishers.clear(); // DENM adds a topic per event: start over rather than grow
         }
+        let publisher: Arc<dyn Publisher> = Arc::from(self.declare_publisher(topic, qos)?);
+        publishers.insert(topic, Arc::clone(&publisher));
+        Ok(publisher)
+    }
+
+    /// The publisher kept in `slot`, declared the first time. Two threads that find it
+    /// empty both declare one; the first to finish is kept, the other dropped.
+    fn steady_publisher<'a>(
+        &self,
+        slot: &'a OnceLock<Box<dyn Publisher>>,
+        topic: Topic,
+        qos: QosClass,
+    ) -> Result<&'a dyn Publisher, TransportError> {
+        if let Some(publisher) = slot.get() {
+            return Ok(publisher.as_ref());
+        }
+        let declared = self.declare_publisher(topic, qos)?;
+        Ok(slot.get_or_init(|| declared).as_ref())
+    }
+
+    fn declare_publisher(
+        &self,
+        topic: Topic,
+        qos: QosClass,
+    ) -> Result<Box<dyn Publisher>, TransportError> {
+        let inner = &*self.inner;
         let encoding = match inner.signer {
             Some(_) => SIGNED_CONTENT_TYPE,
             None => inner.codec.id().content_type(),
         };
-        let publisher: Arc<dyn Publisher> = Arc::from(inner.transport.declare_publisher(
-            &topic.key(&inner.site),
-            encoding,
-            qos,
-        )?);
-        publishers.insert(topic, Arc::clone(&publisher));
-        Ok(publisher)
+        inner
+            .transport
+            .declare_publisher(&topic.key(&inner.site), encoding, qos)
     }
 
     /// Whether anyone would now receive a message on `topic` (Zenoh peers learn of each

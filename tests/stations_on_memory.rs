@@ -224,3 +224,101 @@ async fn on_a_tiled_site_a_cam_reaches_its_tile_and_the_site_not_the_next_tile()
     assert!(next_door_hears.try_recv().is_none());
     assert_eq!(next_door.stats().wrong_topic, 1);
 }
+
+/// A bus endpoint that counts the publishers declared on it.
+struct CountingDeclarations {
+    bus: coop::transport::memory::MemoryTransport,
+    declared: std::sync::atomic::AtomicUsize,
+}
+
+impl coop::transport::Transport for CountingDeclarations {
+    fn declare_publisher(
+        &self,
+        key: &str,
+        encoding: &str,
+        qos: coop::transport::QosClass,
+    ) -> Result<Box<dyn coop::transport::Publisher>, coop::transport::TransportError> {
+        self.declared
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.bus.declare_publisher(key, encoding, qos)
+    }
+
+    fn subscribe(
+        &self,
+        key_expr: &str,
+        handler: coop::transport::Handler,
+    ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
+        self.bus.subscribe(key_expr, handler)
+    }
+
+    fn declare_presence(
+        &self,
+        key: &str,
+    ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
+        self.bus.declare_presence(key)
+    }
+
+    fn watch_presence(
+        &self,
+        key_expr: &str,
+        handler: coop::transport::PresenceHandler,
+    ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
+        self.bus.watch_presence(key_expr, handler)
+    }
+
+    fn has_subscribers(&self, key: &str) -> Result<bool, coop::transport::TransportError> {
+        self.bus.has_subscribers(key)
+    }
+
+    fn now(&self) -> Duration {
+        self.bus.now()
+    }
+}
+
+#[tokio::test]
+async fn a_station_declares_each_key_it_publishes_on_once() {
+    use std::sync::atomic::Ordering;
+    let bus = MemoryBus::new(Netem::default(), 0).expect("netem");
+    for tiling in [None, coop::keys::Tiling::new(10).ok()] {
+        let counting = Arc::new(CountingDeclarations {
+            bus: bus.endpoint(),
+            declared: Default::default(),
+        });
+        let sender = Station::builder("sim", StationId(5))
+            .tiling(tiling)
+            .announce(false)
+            .transport(Arc::clone(&counting) as Arc<dyn coop::transport::Transport>)
+            .build()
+            .await
+            .expect("station");
+        let listener = station_on(&bus, 6, CodecId::Uper).await;
+        let mut cams = listener.subscribe::<Cam>(Scope::Site).expect("sub");
+        let mut mcms = listener.subscribe::<Mcm>(Scope::Site).expect("sub");
+        // Station 5's CAMs 0..200 lie in two 10 m tiles: y below 10 m, then above.
+        for n in 0..200 {
+            sender.publish(&Message::Cam(cam(5, n))).expect("cam");
+        }
+        for request in 0..3 {
+            sender
+                .publish(&Message::Mcm(mcm(5, 4, request)))
+                .expect("mcm");
+        }
+        bus.advance_to(bus.now() + MS);
+        let keys = if tiling.is_some() { 2 } else { 1 };
+        assert_eq!(
+            counting.declared.load(Ordering::Relaxed),
+            keys + 1,
+            "{tiling:?}"
+        );
+        let mut heard = 0;
+        while let Some(received) = cams.try_recv() {
+            assert_eq!(received.message.generation_time.0, heard);
+            heard += 1;
+        }
+        assert_eq!(heard, 200, "{tiling:?}");
+        for request in 0..3 {
+            let received = mcms.try_recv().expect("every MCM");
+            assert_eq!(received.message.request_id.0, request);
+        }
+    }
+}
