@@ -47,14 +47,18 @@ pub(super) fn read_position(
     r: &mut BitReader<'_>,
     name: &'static str,
 ) -> Result<Position, DecodeError> {
-    let read = |r: &mut BitReader<'_>| {
-        let has_z = r.bool("z present")?;
-        let x = r.bounded("x")?;
-        let y = r.bounded("y")?;
-        let z = if has_z { Some(r.bounded("z")?) } else { None };
-        Ok(Position { x, y, z })
-    };
-    read(r).map_err(within(name))
+    read_position_fields(r).map_err(within(name))
+}
+
+/// A closure here was left out of line (the compiler's choice), which cost a call per
+/// position.
+#[inline(always)]
+fn read_position_fields(r: &mut BitReader<'_>) -> Result<Position, DecodeError> {
+    let has_z = r.bool("z present")?;
+    let x = r.bounded("x")?;
+    let y = r.bounded("y")?;
+    let z = if has_z { Some(r.bounded("z")?) } else { None };
+    Ok(Position { x, y, z })
 }
 
 /// RelativePosition ::= SEQUENCE { dx, dy }.
