@@ -44,12 +44,17 @@ fn counter() -> &'static quanta::Clock {
     COUNTER.get_or_init(quanta::Clock::new)
 }
 
-/// A reading of the counter and of the wall clock at the same moment.
+/// A reading of the counter and of the wall clock at the same moment. The wall clock's
+/// is kept in nanoseconds (since the epoch, which u64 holds until 2554), so that a
+/// sample's time is one addition and one conversion, not two conversions and a carry.
 #[derive(Debug, Clone, Copy)]
 struct Anchor {
     raw: u64,
-    wall: Duration,
+    wall_nanos: u64,
 }
+
+/// [`REANCHOR`] in nanoseconds.
+const REANCHOR_NANOS: u64 = REANCHOR.as_nanos() as u64;
 
 thread_local! {
     static ANCHOR: Cell<Option<Anchor>> = const { Cell::new(None) };
@@ -67,14 +72,14 @@ fn time_at(
     if let Some(last) = anchor.get()
         && raw >= last.raw
     {
-        let since = clock.delta(last.raw, raw);
-        if since < REANCHOR {
-            return last.wall + since;
+        let since = clock.delta_as_nanos(last.raw, raw);
+        if since < REANCHOR_NANOS {
+            return Duration::from_nanos(last.wall_nanos.saturating_add(since));
         }
     }
     let fresh = exact(clock, wall);
     anchor.set(Some(fresh));
-    fresh.wall
+    Duration::from_nanos(fresh.wall_nanos)
 }
 
 /// A reading of both clocks, the counter's taken on either side of the wall clock's; a
@@ -87,7 +92,7 @@ fn exact(clock: &quanta::Clock, wall: impl Fn() -> Duration) -> Anchor {
         let after = clock.raw();
         let anchor = Anchor {
             raw: before + after.saturating_sub(before) / 2,
-            wall,
+            wall_nanos: u64::try_from(wall.as_nanos()).unwrap_or(u64::MAX),
         };
         (anchor, clock.delta(before, after))
     };
