@@ -1,16 +1,26 @@
-//! One station publishes CAMs to another's `on::<Cam>` callback through a loopback
-//! transport, which hands each sample straight to the subscription on the publishing
-//! thread: what coop itself does per message (encode, publish, key, decode, checks, the
-//! receive time), with no network and no runtime. A steady load for an instruction-counting
-//! profiler, whose counts repeat from run to run where times on this machine do not:
+//! One station publishes CAMs to another's `on::<Cam>` callback: a steady load for an
+//! instruction-counting profiler, whose counts repeat from run to run where times on this
+//! machine do not. Three ways:
+//!
+//! - `loopback` (the default): through a transport that hands each sample straight to the
+//!   subscription on the publishing thread: what coop itself does per message (encode,
+//!   publish, key, decode, checks, the receive time), with no network and no runtime;
+//! - `zenoh`: between two Zenoh peers over TCP loopback, as `coop-bench pubsub` runs it;
+//! - `raw`: the same bytes put and counted by raw Zenoh, the reference of `zenoh`.
 //!
 //! ```sh
 //! cargo build --release -p coop-bench --example station_profile
 //! valgrind --tool=callgrind target/release/examples/station_profile 0
 //! valgrind --tool=callgrind target/release/examples/station_profile 100000
+//! valgrind --tool=callgrind --separate-threads=yes target/release/examples/station_profile 50000 zenoh
+//! valgrind --tool=callgrind --separate-threads=yes target/release/examples/station_profile 50000 raw
 //! ```
 //!
-//! The difference of the two totals, over 100 000, is coop's instructions per CAM.
+//! For `loopback`, the difference of the two totals, over 100 000, is coop's instructions
+//! per CAM. For `zenoh` against `raw`, compare the threads: the main thread publishes,
+//! Zenoh's `rx-*` thread receives and runs the callbacks (`callgrind_annotate` on each
+//! thread's file; the inclusive count of the subscriber's callback, over 50 000, is what
+//! it does per CAM).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -132,20 +142,100 @@ fn cam(station: u32, n: u16) -> Result<Message, Error> {
     }))
 }
 
-#[tokio::main(flavor = "current_thread")]
+/// Two Zenoh peers over TCP loopback, multicast scouting off.
+async fn zenoh_pair() -> Result<(zenoh::Session, zenoh::Session), Error> {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port();
+    let peer = |key: &str| -> Result<zenoh::Config, Error> {
+        let mut config = zenoh::Config::default();
+        config.insert_json5("mode", "\"peer\"")?;
+        config.insert_json5("scouting/multicast/enabled", "false")?;
+        config.insert_json5(key, &format!("[\"tcp/127.0.0.1:{port}\"]"))?;
+        Ok(config)
+    };
+    let a = zenoh::open(peer("listen/endpoints")?).await?;
+    let b = zenoh::open(peer("connect/endpoints")?).await?;
+    Ok((a, b))
+}
+
+/// Waits until `arrived` reaches `n`, or 60 s have gone.
+async fn all_arrived(arrived: &AtomicU64, n: u64) -> Result<(), Error> {
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while arrived.load(Ordering::Relaxed) < n {
+        if std::time::Instant::now() > deadline {
+            let got = arrived.load(Ordering::Relaxed);
+            return Err(format!("{got} of {n} CAMs arrived").into());
+        }
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+    Ok(())
+}
+
+/// `n` CAMs of raw Zenoh: a put of coop's bytes to a callback that counts them.
+async fn raw(n: u64) -> Result<(), Error> {
+    use coop::codec::{Codec, Uper};
+    use zenoh::Wait;
+    let (a, b) = zenoh_pair().await?;
+    let received = Arc::new(AtomicU64::new(0));
+    let counter = Arc::clone(&received);
+    let key = "bench/raw/cam";
+    let _subscriber = b
+        .declare_subscriber(key)
+        .callback(move |sample| {
+            std::hint::black_box(sample.payload().to_bytes().len());
+            counter.fetch_add(1, Ordering::Relaxed);
+        })
+        .await?;
+    let publisher = a
+        .declare_publisher(key)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await?;
+    while !publisher.matching_status().await?.matching() {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    let payload = Uper.encode(&cam(100, 0)?);
+    for _ in 0..n {
+        publisher.put(payload.clone()).wait()?;
+    }
+    all_arrived(&received, n).await
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> Result<(), Error> {
     let n: u64 = match std::env::args().nth(1) {
         Some(count) => count.parse()?,
         None => 100_000,
     };
-    let transport: Arc<dyn Transport> = Arc::new(Loopback::default());
-    let station = |id| {
+    let transports: [Arc<dyn Transport>; 2] = match std::env::args().nth(2).as_deref() {
+        None | Some("loopback") => {
+            let loopback: Arc<dyn Transport> = Arc::new(Loopback::default());
+            [Arc::clone(&loopback), loopback]
+        }
+        Some("zenoh") => {
+            use coop::transport::zenoh::ZenohTransport;
+            let (a, b) = zenoh_pair().await?;
+            [
+                Arc::new(ZenohTransport::from_session(a, true)),
+                Arc::new(ZenohTransport::from_session(b, true)),
+            ]
+        }
+        Some("raw") => {
+            raw(n).await?;
+            println!("{n} CAMs put and counted by raw Zenoh");
+            return Ok(());
+        }
+        Some(other) => return Err(format!("{other}: loopback, zenoh or raw").into()),
+    };
+    let [to_sender, to_receiver] = transports;
+    let station = |id, transport| {
         Station::builder("bench", StationId(id))
-            .transport(Arc::clone(&transport))
+            .transport(transport)
             .announce(false)
             .build()
     };
-    let (sender, receiver) = (station(100).await?, station(2).await?);
+    let sender = station(100, to_sender).await?;
+    let receiver = station(2, to_receiver).await?;
     let received = Arc::new(AtomicU64::new(0));
     let counter = Arc::clone(&received);
     let _listener = receiver.on::<Cam, _>(Scope::Station(sender.id()), move |cam| {
@@ -155,13 +245,14 @@ async fn main() -> Result<(), Error> {
     let messages = (0..1024)
         .map(|n| cam(sender.id().0, n))
         .collect::<Result<Vec<_>, _>>()?;
+    let topic = coop::keys::Topic::of(&messages[0]);
+    while !sender.has_subscribers(&topic)? {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
     for i in 0..n {
         sender.publish(&messages[(i % 1024) as usize])?;
     }
-    let got = received.load(Ordering::Relaxed);
-    if got != n {
-        return Err(format!("{got} of {n} CAMs arrived").into());
-    }
+    all_arrived(&received, n).await?;
     println!("{n} CAMs published and received");
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! measured with (BENCHMARKS.md holds the tables it printed).
 
 mod codecs;
+mod cpu;
 mod machine;
 mod pubsub;
 #[path = "../../codecs/tests/reference/rasn_messages.rs"]

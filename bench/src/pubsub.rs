@@ -5,6 +5,9 @@
 //!   `CongestionControl::Block` so that nothing is dropped and every message counts;
 //! - each half of that path alone, raw Zenoh on the other side: `publish` → a raw callback,
 //!   and a raw `put` of coop's bytes → `on::<Cam>`, which shows where coop's cost lies;
+//! - the CPU time per message of each kind of thread, coop against raw Zenoh (both
+//!   sessions run in this process), and what coop adds on the receiving and on the sending
+//!   thread, each part timed alone;
 //! - the CAM throughput through a queued subscription (`Station::subscribe` read by a
 //!   tokio task);
 //! - `on::<Cam>` as a site-wide subscriber, whose key expression has a wildcard, against a
@@ -41,6 +44,7 @@ use std::fmt::Write as _;
 
 use zenoh::Wait;
 
+use crate::cpu::{Snapshot, Usage};
 use crate::timing::median;
 use zenoh::qos::CongestionControl;
 
@@ -241,6 +245,24 @@ enum Subscribed {
     WildcardKeyDeclared,
 }
 
+/// A throughput, with the CPU time the process's threads spent on it.
+struct Measured {
+    /// Messages per second.
+    rate: f64,
+    /// From the first message sent to the last one received.
+    cpu: Usage,
+}
+
+impl Measured {
+    fn of(n: u64, started: Instant, cpu_before: &Snapshot) -> Result<Self, Error> {
+        let rate = n as f64 / started.elapsed().as_secs_f64();
+        Ok(Self {
+            rate,
+            cpu: Snapshot::now()?.since(cpu_before),
+        })
+    }
+}
+
 /// Raw Zenoh: messages per second from put to a counting callback.
 async fn raw_throughput(
     a: &zenoh::Session,
@@ -250,7 +272,7 @@ async fn raw_throughput(
     round: usize,
     encoding: Option<&str>,
     subscribed: Subscribed,
-) -> Result<f64, Error> {
+) -> Result<Measured, Error> {
     // A key of its own per round: a publisher could otherwise match the subscriber of the
     // round before, whose undeclaration is still on its way, and start too early.
     let prefix = format!("bench/raw/{round}/{}/{subscribed:?}", encoding.is_some());
@@ -274,12 +296,13 @@ async fn raw_throughput(
     .await?;
     wait_matching(&publisher).await?;
     let payload = vec![0x5a_u8; size];
+    let cpu = Snapshot::now()?;
     let started = Instant::now();
     for _ in 0..n {
         publisher.put(payload.clone()).wait()?;
     }
     count.wait("raw").await?;
-    Ok(n as f64 / started.elapsed().as_secs_f64())
+    Measured::of(n, started, &cpu)
 }
 
 /// A station on an existing session; its queues hold a whole run, so that the queued
@@ -344,7 +367,7 @@ async fn typed_throughput(
     n: u64,
     queued: bool,
     scope: Scope,
-) -> Result<f64, Error> {
+) -> Result<Measured, Error> {
     let count = Arrivals::new(n);
     let counter = Arc::clone(&count);
     let (_listener, reader) = if queued {
@@ -363,19 +386,19 @@ async fn typed_throughput(
         })?;
         (Some(listener), None)
     };
-    let started = publish_cams(sender, n).await?;
+    let (started, cpu) = publish_cams(sender, n).await?;
     count
         .wait(if queued { "queued" } else { "callback" })
         .await
         .map_err(|error| format!("{error}; the receiver: {:?}", receiver.stats()))?;
-    let rate = n as f64 / started.elapsed().as_secs_f64();
+    let measured = Measured::of(n, started, &cpu)?;
     if let Some(reader) = reader {
         reader.abort();
     }
     if receiver.stats().overflowed > 0 {
         return Err("the queued reader fell behind and lost messages".into());
     }
-    Ok(rate)
+    Ok(measured)
 }
 
 /// Waits until someone subscribes to `sender`'s CAMs (10 s at most).
@@ -392,15 +415,16 @@ pub(crate) async fn cams_subscribed(sender: &Station) -> Result<(), Error> {
 }
 
 /// Publishes `n` CAMs of `sender` back to back, once they have a subscriber; returns when
-/// the first went.
-async fn publish_cams(sender: &Station, n: u64) -> Result<Instant, Error> {
+/// the first went, and the threads' CPU time then.
+async fn publish_cams(sender: &Station, n: u64) -> Result<(Instant, Snapshot), Error> {
     cams_subscribed(sender).await?;
     let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
+    let cpu = Snapshot::now()?;
     let started = Instant::now();
     for i in 0..n {
         sender.publish(&messages[(i % 1024) as usize])?;
     }
-    Ok(started)
+    Ok((started, cpu))
 }
 
 /// The sending half alone: CAMs per second from `Station::publish` to a raw callback
@@ -408,7 +432,7 @@ async fn publish_cams(sender: &Station, n: u64) -> Result<Instant, Error> {
 async fn publish_to_raw(sender: &Station, b: &zenoh::Session, n: u64) -> Result<f64, Error> {
     let key = coop::keys::Topic::of(&cam(sender.id().0, 0)).key(sender.site());
     let (_subscriber, count) = counting_subscriber(b, key, n).await?;
-    let started = publish_cams(sender, n).await?;
+    let (started, _) = publish_cams(sender, n).await?;
     count.wait("coop publish → raw").await?;
     Ok(n as f64 / started.elapsed().as_secs_f64())
 }
@@ -596,7 +620,7 @@ impl Sizes {
         // the other: the figures need many.
         rounds: 9,
         round_trips: 5_000,
-        paced: 100,
+        paced: 200,
     };
     pub(crate) const QUICK: Self = Self {
         messages: 100_000,
@@ -657,6 +681,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let cam_size = Uper.encode(&cam(100, 0)).len();
 
     let (mut raw, mut typed, mut queued) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut raw_cpu, mut typed_cpu) = (Vec::new(), Vec::new());
     let mut raw_encoded = Vec::new();
     // The two halves of the typed path, each against raw Zenoh on the other side.
     let (mut sending_half, mut receiving_half) = (Vec::new(), Vec::new());
@@ -669,7 +694,22 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         let sender = |id| station(&a, id, 1, true);
         let id = 100 + 5 * round as u32;
         let exact = |id| Scope::Station(StationId(id));
-        raw.push(raw_throughput(&a, &b, cam_size, n, round, None, Subscribed::Exact).await?);
+        let typed_sender = sender(id).await?;
+        let raw_run = || raw_throughput(&a, &b, cam_size, n, round, None, Subscribed::Exact);
+        let typed_run = || typed_throughput(&typed_sender, &receiver, n, false, exact(id));
+        // The pair that the aim compares goes in either order, by turns, so that neither
+        // always runs second, on a machine the other has warmed or left busy.
+        let (raw_measured, typed_measured) = if round % 2 == 0 {
+            let raw_measured = raw_run().await?;
+            (raw_measured, typed_run().await?)
+        } else {
+            let typed_measured = typed_run().await?;
+            (raw_run().await?, typed_measured)
+        };
+        raw.push(raw_measured.rate);
+        raw_cpu.push(raw_measured.cpu);
+        typed.push(typed_measured.rate);
+        typed_cpu.push(typed_measured.cpu);
         raw_encoded.push(
             raw_throughput(
                 &a,
@@ -680,21 +720,28 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
                 Some(content_type),
                 Subscribed::Exact,
             )
-            .await?,
+            .await?
+            .rate,
         );
-        typed.push(typed_throughput(&sender(id).await?, &receiver, n, false, exact(id)).await?);
         sending_half.push(publish_to_raw(&sender(id + 3).await?, &b, n).await?);
         receiving_half.push(raw_to_callback(&a, &receiver, id + 4, n).await?);
         let queued_sender = sender(id + 1).await?;
-        queued.push(typed_throughput(&queued_sender, &receiver, n, true, exact(id + 1)).await?);
+        queued.push(
+            typed_throughput(&queued_sender, &receiver, n, true, exact(id + 1))
+                .await?
+                .rate,
+        );
         drop(queued_sender);
         let wildcard =
             |subscribed| raw_throughput(&a, &b, cam_size, n / 4, round, None, subscribed);
-        raw_wildcard.push(wildcard(Subscribed::Wildcard).await?);
-        raw_declared.push(wildcard(Subscribed::WildcardKeyDeclared).await?);
+        raw_wildcard.push(wildcard(Subscribed::Wildcard).await?.rate);
+        raw_declared.push(wildcard(Subscribed::WildcardKeyDeclared).await?.rate);
         let site_sender = sender(id + 2).await?;
-        typed_site
-            .push(typed_throughput(&site_sender, &receiver, n / 4, false, Scope::Site).await?);
+        typed_site.push(
+            typed_throughput(&site_sender, &receiver, n / 4, false, Scope::Site)
+                .await?
+                .rate,
+        );
     }
     // Ratios of each round's pair, measured one after the other: this machine's speed
     // drifts by more than coop's cost between rounds, so a ratio of medians would mix
@@ -758,6 +805,16 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         }
         let _ = writeln!(out);
     }
+    let _ = writeln!(
+        out,
+        "  CPU time per message on each kind of thread, from the first message published to the last received \
+         (ns,\n  the median of the rounds; Linux's /proc/self/task/*/schedstat):"
+    );
+    let _ = write!(
+        out,
+        "{}",
+        crate::cpu::table(&typed_cpu, &raw_cpu, n, ("coop", "raw"))
+    );
     let raw = raw_median;
     let (raw_wildcard, raw_declared) = (median(raw_wildcard), median(raw_declared));
     let typed_site = median(typed_site);
@@ -772,6 +829,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         per_message * (1.0 / THROUGHPUT_AIM - 1.0)
     );
     let _ = write!(out, "{}", receive_breakdown(receiver.site())?);
+    let _ = writeln!(out, "  What coop adds on the sending thread, timed alone:");
+    let _ = write!(out, "{}", send_breakdown().await?);
     let _ = writeln!(
         out,
         "\nCAM throughput to a site-wide subscriber (a wildcard), {} messages (msg/s):",
@@ -919,13 +978,124 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
     let mut out = String::new();
     for (name, ns) in [
         "key parsed",
-        "the same key through a subscription's cache (what a subscription does)",
+        "the same key through the cache of a subscription with wildcards (one to a key parses it once)",
         &in_turn,
         "encoding looked up",
         "UPER decode",
         "all of coop::receive (key parsed, encoding, decode, the key checked against the message)",
         "receive time (coop_transport::clock::arrival_time)",
         "  the exact wall clock instead (SystemTime::now)",
+    ]
+    .iter()
+    .zip(times)
+    {
+        let _ = writeln!(out, "    {ns:>6.1} ns  {name}");
+    }
+    Ok(out)
+}
+
+/// A transport that drops what it is given: `Station::publish` on it times coop's own work
+/// on the sending thread, without Zenoh's.
+struct Discard;
+
+struct DiscardPublisher(String);
+
+impl coop::transport::Publisher for DiscardPublisher {
+    fn put(&self, payload: Vec<u8>) -> Result<(), coop::transport::TransportError> {
+        std::hint::black_box(payload);
+        Ok(())
+    }
+
+    fn key(&self) -> &str {
+        &self.0
+    }
+}
+
+impl coop::transport::Transport for Discard {
+    fn declare_publisher(
+        &self,
+        key: &str,
+        _encoding: &str,
+        _qos: QosClass,
+    ) -> Result<Box<dyn coop::transport::Publisher>, coop::transport::TransportError> {
+        Ok(Box::new(DiscardPublisher(key.to_owned())))
+    }
+
+    fn subscribe(
+        &self,
+        _key_expr: &str,
+        _handler: coop::transport::Handler,
+    ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
+        Ok(coop::transport::Declaration::new(()))
+    }
+
+    fn declare_presence(
+        &self,
+        _key: &str,
+    ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
+        Ok(coop::transport::Declaration::new(()))
+    }
+
+    fn watch_presence(
+        &self,
+        _key_expr: &str,
+        _handler: coop::transport::PresenceHandler,
+    ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
+        Ok(coop::transport::Declaration::new(()))
+    }
+
+    fn has_subscribers(&self, _key: &str) -> Result<bool, coop::transport::TransportError> {
+        Ok(true)
+    }
+
+    fn now(&self) -> Duration {
+        Duration::ZERO
+    }
+}
+
+/// What coop adds on the sending thread, each part timed alone on the CAMs that
+/// `publish_cams` sends, next to the copy of a payload that raw Zenoh's loop makes too.
+async fn send_breakdown() -> Result<String, Error> {
+    use std::hint::black_box;
+    let station = Station::builder("bench", StationId(100))
+        .transport(Arc::new(Discard))
+        .announce(false)
+        .build()
+        .await?;
+    let messages: Vec<Message> = (0..1024).map(|n| cam(100, n)).collect();
+    let raw_payload = vec![0x5a_u8; Uper.encode(&messages[0]).len()];
+    let next = std::cell::Cell::new(0);
+    let in_turn = || {
+        next.set((next.get() + 1) % messages.len());
+        &messages[next.get()]
+    };
+    let mut copy = || {
+        black_box(black_box(&raw_payload).clone());
+    };
+    let mut topic = || {
+        black_box(coop::keys::Topic::of(black_box(in_turn())));
+    };
+    let mut encode = || {
+        let mut out = Vec::with_capacity(64);
+        Uper.encode_into(black_box(in_turn()), &mut out);
+        black_box(out);
+    };
+    let mut publish = || {
+        let _ = black_box(station.publish(black_box(in_turn())));
+    };
+    // Each must succeed, or its time would be an error path's.
+    station.publish(&messages[0])?;
+    let times = crate::timing::interleaved(
+        &mut [&mut copy, &mut topic, &mut encode, &mut publish],
+        9,
+        Duration::from_millis(20),
+    );
+    let mut out = String::new();
+    for (name, ns) in [
+        "the payload copied (raw zenoh's loop does this too)",
+        "topic of the message",
+        "UPER encode into a new buffer",
+        "all of Station::publish on a transport that drops the bytes",
     ]
     .iter()
     .zip(times)
@@ -970,11 +1140,15 @@ async fn signed(sizes: Sizes) -> Result<String, Error> {
         let id = signers.start + 2 * round;
         let exact = |id| Scope::Station(StationId(id));
         let plain = station(&a, id, 1, true).await?;
-        unsigned.push(typed_throughput(&plain, &receiver, n_signed, false, exact(id)).await?);
+        unsigned.push(
+            typed_throughput(&plain, &receiver, n_signed, false, exact(id))
+                .await?
+                .rate,
+        );
         let security = bench_security(id + 1, true, signers.clone());
         let signer = secure_station(&a, id + 1, 1, true, Some(security)).await?;
         let rate = typed_throughput(&signer, &secure_receiver, n_signed, false, exact(id + 1));
-        signed.push(rate.await?);
+        signed.push(rate.await?.rate);
     }
     if secure_receiver.stats().rejected() > 0 {
         return Err(format!("refused: {:?}", secure_receiver.stats()).into());
@@ -1014,8 +1188,8 @@ async fn links(sizes: Sizes) -> Result<String, Error> {
         let key_round = 1000 + round;
         let exact =
             |a, b| raw_throughput(a, b, cam_size, n_links, key_round, None, Subscribed::Exact);
-        tcp.push(exact(&a, &b).await?);
-        quic.push(exact(&qa, &qb).await?);
+        tcp.push(exact(&a, &b).await?.rate);
+        quic.push(exact(&qa, &qb).await?.rate);
         let per_round = sizes.round_trips / rounds;
         let tcp_round = raw_round_trips(&a, &b, mcm_sizes, per_round, None, key_round, false);
         tcp_rtt.extend(tcp_round.await?.0);
