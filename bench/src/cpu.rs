@@ -139,3 +139,87 @@ pub(crate) fn table(of: &[Usage], reference: &[Usage], n: u64, names: (&str, &st
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn a_busy_thread_shows_its_time_under_its_name_without_digits() {
+        let before = Snapshot::now().unwrap();
+        let spinner = std::thread::Builder::new()
+            .name("spin-7".to_owned())
+            .spawn(|| {
+                // Spins until the kernel has counted 50 ms of CPU for this thread, however
+                // busy the machine is.
+                let own = || -> u64 {
+                    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
+                    stat.split_whitespace().next().unwrap().parse().unwrap()
+                };
+                let (start, deadline) = (own(), Instant::now() + Duration::from_secs(20));
+                while own() < start + 50_000_000 && Instant::now() < deadline {
+                    for _ in 0..10_000 {
+                        std::hint::black_box(0u64);
+                    }
+                }
+                // Read before the thread ends: an ended thread is no longer listed.
+                Snapshot::now().unwrap()
+            })
+            .unwrap();
+        let after = spinner.join().unwrap();
+        let usage = after.since(&before);
+        let spun = usage.by_kind.get("spin-").copied().unwrap_or(0);
+        assert!(spun >= 50_000_000, "{usage:?}");
+        assert!(spun <= usage.wall_ns, "{usage:?}");
+        assert!(usage.total_ns() >= spun);
+    }
+
+    #[test]
+    fn the_table_gives_each_thread_per_message_and_the_gap() {
+        let run = |main, rx, wall| Usage {
+            wall_ns: wall,
+            by_kind: [
+                ("main".to_owned(), main),
+                ("rx-".to_owned(), rx),
+                ("acc-".to_owned(), 0),
+            ]
+            .into_iter()
+            .collect(),
+        };
+        // Two rounds of 1 000 messages each: medians of 300 and 310 ns, 350 and 390 ns.
+        let raw = [
+            run(300_000, 290_000, 400_000),
+            run(300_000, 310_000, 420_000),
+        ];
+        let coop = [
+            run(350_000, 380_000, 450_000),
+            run(350_000, 400_000, 470_000),
+        ];
+        let table = table(&coop, &raw, 1_000, ("coop", "raw"));
+        let rows: Vec<Vec<&str>> = table
+            .lines()
+            .map(|line| line.split_whitespace().collect())
+            .collect();
+        assert_eq!(rows[0], ["thread", "raw", "coop", "the", "gap"]);
+        assert_eq!(
+            rows[1],
+            ["main:", "the", "publishing", "loop", "300", "350", "+50"]
+        );
+        assert_eq!(
+            rows[2],
+            [
+                "zenoh",
+                "rx-*:",
+                "reception,",
+                "callbacks",
+                "300",
+                "390",
+                "+90"
+            ]
+        );
+        assert_eq!(rows[3], ["all", "threads", "600", "740", "+140"]);
+        assert_eq!(rows[4], ["wall", "time", "410", "460", "+50"]);
+        assert_eq!(rows.len(), 5, "the idle acceptor is left out: {table}");
+    }
+}
