@@ -20,18 +20,55 @@ use std::time::Duration;
 /// The sections, in the order they print.
 const SECTIONS: [&str; 6] = ["codecs", "pubsub", "wire", "signed", "links", "sim"];
 
+const USAGE: &str = "usage: coop-bench [codecs] [pubsub] [wire] [signed] [links] [sim] [--quick]";
+
+/// What the command line asks for.
+#[derive(Debug, PartialEq, Eq)]
+enum Asked<'a> {
+    Help,
+    /// The sections named (none: all of them), short or full.
+    Run {
+        sections: Vec<&'a str>,
+        quick: bool,
+    },
+}
+
+/// Reads the arguments; an unknown flag or section is refused rather than ignored, since
+/// a run takes minutes.
+fn parse(args: &[String]) -> Result<Asked<'_>, String> {
+    let mut asked = (Vec::new(), false);
+    for arg in args {
+        match arg.as_str() {
+            "--help" | "-h" => return Ok(Asked::Help),
+            "--quick" => asked.1 = true,
+            flag if flag.starts_with('-') => return Err(format!("no flag {flag:?}\n{USAGE}")),
+            section if SECTIONS.contains(&section) => asked.0.push(section),
+            section => {
+                return Err(format!(
+                    "no section {section:?}; the sections are {SECTIONS:?}"
+                ));
+            }
+        }
+    }
+    Ok(Asked::Run {
+        sections: asked.0,
+        quick: asked.1,
+    })
+}
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let quick = args.iter().any(|arg| arg == "--quick");
-    let chosen: Vec<&str> = args
-        .iter()
-        .map(String::as_str)
-        .filter(|arg| !arg.starts_with("--"))
-        .collect();
-    if let Some(unknown) = chosen.iter().find(|name| !SECTIONS.contains(name)) {
-        eprintln!("coop-bench: no section {unknown:?}; the sections are {SECTIONS:?}");
-        return ExitCode::from(2);
-    }
+    let (chosen, quick) = match parse(&args) {
+        Ok(Asked::Run { sections, quick }) => (sections, quick),
+        Ok(Asked::Help) => {
+            println!("{USAGE}\n(no section: all of them; --quick: fewer messages and rounds)");
+            return ExitCode::SUCCESS;
+        }
+        Err(reason) => {
+            eprintln!("coop-bench: {reason}");
+            return ExitCode::from(2);
+        }
+    };
     let (rounds, round) = if quick {
         (3, Duration::from_millis(20))
     } else {
@@ -85,5 +122,30 @@ fn main() -> ExitCode {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(line: &str) -> Vec<String> {
+        line.split_whitespace().map(str::to_owned).collect()
+    }
+
+    #[test]
+    fn sections_and_quick_are_read_and_anything_else_refused() {
+        let run = |sections: Vec<&'static str>, quick| Ok(Asked::Run { sections, quick });
+        assert_eq!(parse(&args("")), run(vec![], false));
+        assert_eq!(
+            parse(&args("pubsub --quick codecs")),
+            run(vec!["pubsub", "codecs"], true)
+        );
+        assert_eq!(parse(&args("sim --help")), Ok(Asked::Help));
+        assert_eq!(parse(&args("-h")), Ok(Asked::Help));
+        let refused = parse(&args("pubsub --fast")).unwrap_err();
+        assert!(refused.contains("no flag \"--fast\""), "{refused}");
+        let refused = parse(&args("pubsb")).unwrap_err();
+        assert!(refused.contains("no section \"pubsb\""), "{refused}");
     }
 }

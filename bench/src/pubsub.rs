@@ -370,7 +370,7 @@ async fn typed_throughput(
 ) -> Result<Measured, Error> {
     let count = Arrivals::new(n);
     let counter = Arc::clone(&count);
-    let (_listener, reader) = if queued {
+    let (listener, reader) = if queued {
         let mut subscription = receiver.subscribe::<Cam>(scope)?;
         let reader = tokio::spawn(async move {
             while let Some(cam) = subscription.recv().await {
@@ -392,22 +392,38 @@ async fn typed_throughput(
         .await
         .map_err(|error| format!("{error}; the receiver: {:?}", receiver.stats()))?;
     let measured = Measured::of(n, started, &cpu)?;
+    drop(listener);
     if let Some(reader) = reader {
         reader.abort();
+        let _ = reader.await; // cancelled: its subscription is dropped
     }
     if receiver.stats().overflowed > 0 {
         return Err("the queued reader fell behind and lost messages".into());
     }
+    // A sender of the next run would otherwise find this subscription (a site-wide one
+    // covers it too) still matched while its undeclaration is on its way, and start before
+    // its own subscriber is known: its first CAM would be lost.
+    cams_matched(sender, false).await?;
     Ok(measured)
 }
 
 /// Waits until someone subscribes to `sender`'s CAMs (10 s at most).
 pub(crate) async fn cams_subscribed(sender: &Station) -> Result<(), Error> {
+    cams_matched(sender, true).await
+}
+
+/// Waits until `sender` sees a subscriber to its CAMs, or sees none (10 s at most).
+async fn cams_matched(sender: &Station, matched: bool) -> Result<(), Error> {
     let topic = coop::keys::Topic::of(&cam(sender.id().0, 0));
     let deadline = Instant::now() + Duration::from_secs(10);
-    while !sender.has_subscribers(&topic)? {
+    while sender.has_subscribers(&topic)? != matched {
         if Instant::now() > deadline {
-            return Err(format!("no subscriber to the CAMs of {} matched", sender.id()).into());
+            let what = if matched {
+                "no subscriber"
+            } else {
+                "a subscriber still"
+            };
+            return Err(format!("{what} to the CAMs of {} matched", sender.id()).into());
         }
         tokio::time::sleep(Duration::from_millis(5)).await;
     }
