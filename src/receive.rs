@@ -79,9 +79,9 @@ pub fn parse_key(key: &str) -> Result<Topic, ReceiveError> {
 
 /// The topic of the key a subscription with wildcards last saw, kept for the next sample:
 /// a subscriber to one station's CAMs under whatever tile it is in sees the same key
-/// until the station changes tiles, and comparing it costs a fraction of parsing it. Shared by the threads that
-/// deliver to the subscription; one that finds it in use parses on its own rather than
-/// wait.
+/// until the station changes tiles, and comparing it costs a fraction of parsing it.
+/// Shared by the threads that deliver to the subscription; one that finds it in use
+/// parses on its own rather than wait.
 #[derive(Debug, Default)]
 pub struct KeyCache(std::sync::Mutex<Option<(String, Topic)>>);
 

@@ -524,7 +524,8 @@ struct Inner {
     verifier: Option<Verifier>,
 }
 
-/// Publishers a station keeps declared: its CAM, CPM, MCM and ACK keys, and recent DENMs.
+/// Publishers a station keeps declared in its map: its MCM and ACK keys, the tiles' CAM and
+/// CPM keys, and recent DENMs (its untiled CAM and CPM keys are kept apart, in `steady`).
 const MAX_PUBLISHERS: usize = 64;
 
 impl std::fmt::Debug for Station {
