@@ -187,7 +187,8 @@ mod tests {
             .into_iter()
             .collect(),
         };
-        // Two rounds of 1 000 messages each: medians of 300 and 310 ns, 350 and 390 ns.
+        // Two rounds of 1 000 messages each. The medians, raw and coop: main 300 and 350 ns,
+        // rx 300 and 390 ns, walls 410 and 460 ns.
         let raw = [
             run(300_000, 290_000, 400_000),
             run(300_000, 310_000, 420_000),
