@@ -61,7 +61,7 @@ impl<'a> BitWriter<'a> {
     /// A constrained whole number: the offset from the type's minimum, in minimal bits.
     #[inline(always)]
     pub(crate) fn bounded<T: Bounded>(&mut self, value: T) {
-        let bits = const { range_bits(T::MIN, T::MAX) };
+        let bits = const { bits_of::<T>() };
         // The model keeps value in MIN..=MAX, so the offset is non-negative and fits.
         self.bits((value.to_wire() - T::MIN) as u64, bits);
     }
@@ -212,7 +212,7 @@ impl<'a> BitReader<'a> {
     /// A constrained whole number of type `T`, range-checked.
     #[inline(always)]
     pub(crate) fn bounded<T: Bounded>(&mut self, name: &'static str) -> Result<T, DecodeError> {
-        let bits = const { range_bits(T::MIN, T::MAX) };
+        let bits = const { bits_of::<T>() };
         let at_bit = self.position();
         let offset = self.bits(bits, name)?;
         // offset < 2^bits <= 2 * (MAX - MIN + 1), far inside i64 for every field of the module.
@@ -327,6 +327,138 @@ impl<'a> BitReader<'a> {
             return Err(self.error(DecodeErrorKind::NonZeroPadding));
         }
         Ok(())
+    }
+}
+
+/// The most bytes a [`FixedReader`] or [`FixedWriter`] holds.
+pub(crate) const FIXED_MAX_BYTES: usize = 32;
+
+/// Bits needed for a constrained whole number of type `T` (see [`range_bits`]).
+pub(crate) const fn bits_of<T: Bounded>() -> u32 {
+    range_bits(T::MIN, T::MAX)
+}
+
+/// The bits of a message whose every field has a place known in advance (a shape with no
+/// optional field left to the input, no list, no extension): at most
+/// [`FIXED_MAX_BYTES`], held as four words. Each field is then two shifts of a word pair
+/// at an offset that inlining turns into a constant: none of what [`BitReader`] does per
+/// field to keep its window filled and check the input's end.
+pub(crate) struct FixedReader {
+    words: [u64; 4],
+    /// Bits read so far.
+    at: u32,
+}
+
+impl FixedReader {
+    /// The reader of `data` if it is `len` bytes long (`len` at most [`FIXED_MAX_BYTES`]).
+    #[inline(always)]
+    pub(crate) fn new(data: &[u8], len: usize) -> Option<Self> {
+        if data.len() != len || len > FIXED_MAX_BYTES {
+            return None;
+        }
+        let mut padded = [0u8; FIXED_MAX_BYTES];
+        padded[..len].copy_from_slice(data);
+        let words = std::array::from_fn(|i| {
+            let mut word = [0; 8];
+            word.copy_from_slice(&padded[8 * i..8 * i + 8]);
+            u64::from_be_bytes(word)
+        });
+        Some(Self { words, at: 0 })
+    }
+
+    /// The next `count` bits (1 to 64), zeros past the input's end.
+    #[inline(always)]
+    pub(crate) fn bits(&mut self, count: u32) -> u64 {
+        debug_assert!((1..=64).contains(&count));
+        let word = (self.at / 64) as usize;
+        let high = u128::from(self.words.get(word).copied().unwrap_or(0)) << 64;
+        let low = u128::from(self.words.get(word + 1).copied().unwrap_or(0));
+        let value = ((high | low) << (self.at % 64)) >> (128 - count);
+        self.at += count;
+        value as u64
+    }
+
+    #[inline(always)]
+    pub(crate) fn bool(&mut self) -> bool {
+        self.bits(1) == 1
+    }
+
+    /// A constrained whole number of type `T`, or `None` where it is out of its range.
+    #[inline(always)]
+    pub(crate) fn bounded<T: Bounded>(&mut self) -> Option<T> {
+        let offset = self.bits(const { bits_of::<T>() });
+        T::from_wire(T::MIN.saturating_add(offset as i64)).ok()
+    }
+
+    /// Bits read so far.
+    #[inline(always)]
+    pub(crate) fn position(&self) -> u32 {
+        self.at
+    }
+}
+
+/// Writes a message of a shape whose every field has a place known in advance (see
+/// [`FixedReader`]) into four words, then out in one copy.
+pub(crate) struct FixedWriter {
+    words: [u64; 4],
+    /// Bits written so far.
+    at: u32,
+}
+
+impl FixedWriter {
+    #[inline(always)]
+    pub(crate) fn new() -> Self {
+        Self {
+            words: [0; 4],
+            at: 0,
+        }
+    }
+
+    /// Writes the low `count` bits (1 to 64) of `value`.
+    #[inline(always)]
+    pub(crate) fn bits(&mut self, value: u64, count: u32) {
+        debug_assert!((1..=64).contains(&count));
+        debug_assert!(
+            count == 64 || value >> count == 0,
+            "value wider than its field"
+        );
+        debug_assert!(self.at + count <= 8 * FIXED_MAX_BYTES as u32);
+        let word = (self.at / 64) as usize;
+        let placed = u128::from(value) << (128 - self.at % 64 - count);
+        if let Some(high) = self.words.get_mut(word) {
+            *high |= (placed >> 64) as u64;
+        }
+        if let Some(low) = self.words.get_mut(word + 1) {
+            *low |= placed as u64;
+        }
+        self.at += count;
+    }
+
+    #[inline(always)]
+    pub(crate) fn bool(&mut self, value: bool) {
+        self.bits(u64::from(value), 1);
+    }
+
+    #[inline(always)]
+    pub(crate) fn bounded<T: Bounded>(&mut self, value: T) {
+        // The model keeps value in MIN..=MAX, so the offset is non-negative and fits.
+        self.bits((value.to_wire() - T::MIN) as u64, const { bits_of::<T>() });
+    }
+
+    /// Bits written so far.
+    #[inline(always)]
+    pub(crate) fn position(&self) -> u32 {
+        self.at
+    }
+
+    /// Appends the bits written to `out`, the last byte padded with zero bits.
+    #[inline(always)]
+    pub(crate) fn finish(self, out: &mut Vec<u8>) {
+        let mut bytes = [0u8; FIXED_MAX_BYTES];
+        for (chunk, word) in bytes.chunks_exact_mut(8).zip(self.words) {
+            chunk.copy_from_slice(&word.to_be_bytes());
+        }
+        out.extend_from_slice(&bytes[..self.at.div_ceil(8) as usize]);
     }
 }
 

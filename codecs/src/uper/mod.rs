@@ -41,20 +41,12 @@ impl Codec for Uper {
     }
 
     fn encode_into(&self, message: &Message, out: &mut Vec<u8>) {
-        let mut w = BitWriter::new(out);
-        // ItsPduHeader: protocol version and message id are whole octets, so every
-        // encoding starts with them (what `peek_kind` relies on).
-        w.bits(u64::from(PROTOCOL_VERSION), 8);
-        w.bits(u64::from(message.kind().id()), 8);
-        w.bounded(message.station_id());
-        match message {
-            Message::Cam(m) => cam::encode(&mut w, m),
-            Message::Denm(m) => denm::encode(&mut w, m),
-            Message::Cpm(m) => cpm::encode(&mut w, m),
-            Message::Mcm(m) => mcm::encode(&mut w, m),
-            Message::AckMcm(m) => ack_mcm::encode(&mut w, m),
+        if let Message::Cam(cam) = message
+            && cam::encode_typical(cam, out)
+        {
+            return;
         }
-        w.finish();
+        encode_general(message, out);
     }
 
     fn decode_message(
@@ -64,6 +56,24 @@ impl Codec for Uper {
     ) -> Result<Message, DecodeError> {
         decode(bytes, expected)
     }
+}
+
+/// [`Codec::encode_into`] of any message, by [`BitWriter`].
+fn encode_general(message: &Message, out: &mut Vec<u8>) {
+    let mut w = BitWriter::new(out);
+    // ItsPduHeader: protocol version and message id are whole octets, so every
+    // encoding starts with them (what `peek_kind` relies on).
+    w.bits(u64::from(PROTOCOL_VERSION), 8);
+    w.bits(u64::from(message.kind().id()), 8);
+    w.bounded(message.station_id());
+    match message {
+        Message::Cam(m) => cam::encode(&mut w, m),
+        Message::Denm(m) => denm::encode(&mut w, m),
+        Message::Cpm(m) => cpm::encode(&mut w, m),
+        Message::Mcm(m) => mcm::encode(&mut w, m),
+        Message::AckMcm(m) => ack_mcm::encode(&mut w, m),
+    }
+    w.finish();
 }
 
 #[inline]
@@ -86,6 +96,15 @@ fn read_version_and_id(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError
 }
 
 fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
+    if let Some(cam) = cam::decode_typical(bytes) {
+        check_expected(CodecId::Uper, expected, MessageKind::Cam)?;
+        return Ok(Message::Cam(cam));
+    }
+    decode_general(bytes, expected)
+}
+
+/// [`decode`] of any message, by [`BitReader`].
+fn decode_general(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
     let mut r = BitReader::new(bytes);
     let kind = read_kind(&mut r)?;
     check_expected(CodecId::Uper, expected, kind)?;
@@ -102,4 +121,93 @@ fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, Decode
     let message = read_body(&mut r).map_err(within(kind.name()))?;
     r.finish()?;
     Ok(message)
+}
+
+/// The integration tests' strategies (half the CAMs they give have the typical shape).
+#[cfg(test)]
+#[path = "../../tests/common/strategies.rs"]
+mod test_strategies;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use coop_core::Bounded;
+    use coop_core::message::{Cam, Motion};
+    use coop_core::position::Position;
+    use proptest::prelude::*;
+    use test_strategies as strategies;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(3000))]
+
+        /// The fixed-place writer of the typical CAM gives the general writer's bytes, and
+        /// leaves every other CAM to it.
+        #[test]
+        fn the_typical_cam_is_written_as_the_general_writer_writes_it(message in strategies::cam()) {
+            let shape = message.motion.is_some() && message.current_position.z.is_none();
+            let mut typical = vec![0xa5];
+            let written = cam::encode_typical(&message, &mut typical);
+            let message = Message::Cam(message);
+            let mut general = vec![0xa5];
+            encode_general(&message, &mut general);
+            prop_assert_eq!(written, shape);
+            if written {
+                prop_assert_eq!(typical, general.clone());
+            }
+            prop_assert_eq!(Uper.encode(&message), general[1..].to_vec());
+        }
+
+        /// Whatever the bytes (an encoded CAM, with bits flipped, cut short or lengthened),
+        /// decoding gives what the general reader gives: the same message or the same error.
+        #[test]
+        fn any_bytes_decode_as_the_general_reader_decodes_them(
+            message in strategies::cam(),
+            flips in proptest::collection::vec((any::<prop::sample::Index>(), 0u8..8), 0..3),
+            cut in proptest::option::weighted(0.1, any::<prop::sample::Index>()),
+            extra in proptest::collection::vec(any::<u8>(), 0..2),
+        ) {
+            let mut bytes = Uper.encode(&Message::Cam(message));
+            for (at, bit) in flips {
+                let at = at.index(bytes.len());
+                bytes[at] ^= 1 << bit;
+            }
+            if let Some(cut) = cut {
+                bytes.truncate(cut.index(bytes.len()));
+            }
+            bytes.extend(extra);
+            for expected in [None, Some(MessageKind::Cam), Some(MessageKind::Mcm)] {
+                prop_assert_eq!(decode(&bytes, expected), decode_general(&bytes, expected));
+            }
+        }
+    }
+
+    #[test]
+    fn the_typical_cam_is_twenty_two_bytes_and_is_read_by_the_fixed_reader() {
+        let typical = Cam {
+            station_id: coop_core::ids::StationId(7),
+            generation_time: Bounded::from_wire(1234).unwrap(),
+            station_type: coop_core::codes::StationType::from_code(10),
+            current_position: Position {
+                x: Bounded::from_wire(-12_345).unwrap(),
+                y: Bounded::from_wire(67_890).unwrap(),
+                z: None,
+            },
+            motion: Some(Motion {
+                heading: Bounded::from_wire(900).unwrap(),
+                speed: Bounded::from_wire(-150).unwrap(),
+                yaw_rate: Bounded::from_wire(30).unwrap(),
+                longitudinal_acceleration: Bounded::from_wire(-5).unwrap(),
+            }),
+        };
+        let bytes = Uper.encode(&Message::Cam(typical.clone()));
+        assert_eq!(bytes.len(), 22);
+        assert_eq!(cam::decode_typical(&bytes), Some(typical));
+        // One bit more (an altitude's presence) and it is no longer the typical shape.
+        // The bit of z's presence: after the header (48), CamParameters' two bits and
+        // generation time (18), the basic container's extension bit and station type (9).
+        let has_z = 48 + 18 + 9;
+        let mut with_z = bytes.clone();
+        with_z[has_z / 8] ^= 0x80 >> (has_z % 8);
+        assert_eq!(cam::decode_typical(&with_z), None);
+    }
 }
