@@ -81,8 +81,8 @@ fn read_motion(r: &mut BitReader<'_>) -> Result<Motion, DecodeError> {
 /// The bits of the CAM that nearly every moving robot sends: a motion container, no
 /// altitude, no extension in any container. Its fields have fixed places, so it is read
 /// and written by [`FixedReader`] and [`FixedWriter`]; any other CAM by the general code
-/// above, which gives the same bytes and the same messages (the tests below check both
-/// ways on random values).
+/// above, which gives the same bytes and the same messages (the tests of `uper/mod.rs`
+/// check both ways on random values, and on random corruptions of them).
 const TYPICAL_BITS: u32 = 8 + 8 + bits_of::<StationId>() // ItsPduHeader
     + 2 + bits_of::<GenerationTime>() // CamParameters: extension bit, motion present
     + 1 + bits_of::<StationType>() // BasicContainer: extension bit
@@ -91,6 +91,7 @@ const TYPICAL_BITS: u32 = 8 + 8 + bits_of::<StationId>() // ItsPduHeader
 
 /// Its length in bytes (22).
 const TYPICAL_LEN: usize = TYPICAL_BITS.div_ceil(8) as usize;
+const _: () = assert!(TYPICAL_LEN <= super::bits::FIXED_MAX_BYTES);
 
 /// Writes `cam` whole, header included, if it has the typical shape; returns whether it did.
 #[inline]

@@ -123,7 +123,8 @@ fn decode_general(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message
     Ok(message)
 }
 
-/// The integration tests' strategies (half the CAMs they give have the typical shape).
+/// The integration tests' strategies (a quarter of the CAMs they give have the typical
+/// shape: motion and altitude are each present in half).
 #[cfg(test)]
 #[path = "../../tests/common/strategies.rs"]
 mod test_strategies;
