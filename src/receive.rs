@@ -148,6 +148,7 @@ impl SampleKeys {
     ///
     /// # Errors
     /// Those of [`parse_key`], for a subscription with wildcards.
+    #[inline]
     pub fn topic(&self, key: &str) -> Result<Topic, ReceiveError> {
         match self {
             Self::One {
@@ -163,6 +164,11 @@ impl SampleKeys {
 }
 
 /// Checks and decodes a sample whose key gave `topic` (see [`parse_key`]).
+// This and `decode_with` are inlined into a subscription's handler, which is generic over
+// the type it hands on: the message is then built where the handler needs it, not moved
+// through each return (callgrind: 125 fewer instructions a CAM, with the small functions
+// of coop-core and coop-codecs it calls; BENCHMARKS.md).
+#[inline]
 pub fn decode_for(topic: Topic, encoding: &str, payload: &[u8]) -> Result<Decoded, ReceiveError> {
     let codec_id = CodecId::from_content_type(encoding)
         .ok_or_else(|| ReceiveError::UnknownEncoding(encoding.to_owned()))?;
@@ -171,6 +177,7 @@ pub fn decode_for(topic: Topic, encoding: &str, payload: &[u8]) -> Result<Decode
 
 /// Checks and decodes the bytes of a sample whose key gave `topic`, written by `codec_id`
 /// (named by the sample's encoding, or by a verified envelope).
+#[inline]
 pub fn decode_with(
     topic: Topic,
     codec_id: CodecId,

@@ -420,6 +420,7 @@ impl StationBuilder {
 
 /// The message of a sample whose key gave `topic`: with a `verifier`, only from a signed
 /// envelope that passes it, checked before anything is decoded.
+#[inline]
 fn open_sample(
     topic: Topic,
     delivery: &Delivery<'_>,
@@ -651,15 +652,27 @@ impl Station {
 
     /// The publisher kept in `slot`, declared the first time. Two threads that find it
     /// empty both declare one; the first to finish is kept, the other dropped.
+    #[inline]
     fn steady_publisher<'a>(
         &self,
         slot: &'a OnceLock<Box<dyn Publisher>>,
         topic: Topic,
         qos: QosClass,
     ) -> Result<&'a dyn Publisher, TransportError> {
-        if let Some(publisher) = slot.get() {
-            return Ok(publisher.as_ref());
+        match slot.get() {
+            Some(publisher) => Ok(publisher.as_ref()),
+            None => self.declare_steady_publisher(slot, topic, qos),
         }
+    }
+
+    /// The first publish of a steady topic: out of the way of the rest.
+    #[cold]
+    fn declare_steady_publisher<'a>(
+        &self,
+        slot: &'a OnceLock<Box<dyn Publisher>>,
+        topic: Topic,
+        qos: QosClass,
+    ) -> Result<&'a dyn Publisher, TransportError> {
         let declared = self.declare_publisher(topic, qos)?;
         Ok(slot.get_or_init(|| declared).as_ref())
     }

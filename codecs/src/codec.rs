@@ -149,6 +149,7 @@ impl CodecId {
     }
 
     /// The codec of a content type written by [`CodecId::content_type`].
+    #[inline]
     pub fn from_content_type(content_type: &str) -> Option<Self> {
         Self::ALL
             .into_iter()

@@ -247,6 +247,7 @@ pub enum Topic {
 
 impl Topic {
     /// The topic a message is published on, from its own fields.
+    #[inline]
     pub fn of(message: &Message) -> Self {
         match message {
             Message::Cam(m) => Self::Cam {
@@ -273,6 +274,7 @@ impl Topic {
 
     /// The topic a message is published on where the site is cut into `tiling`'s tiles
     /// (CAM and CPM under the tile of their position), or is not (`None`: [`Topic::of`]).
+    #[inline]
     pub fn of_tiled(message: &Message, tiling: Option<Tiling>) -> Self {
         match (message, tiling) {
             (Message::Cam(m), Some(tiling)) => Self::TileCam {

@@ -167,6 +167,7 @@ macro_rules! message_type {
         impl MessageType for $ty {
             const KIND: MessageKind = MessageKind::$ty;
 
+            #[inline]
             fn try_from_message(message: Message) -> Result<Self, Message> {
                 match message {
                     Message::$ty(inner) => Ok(inner),
