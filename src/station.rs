@@ -659,24 +659,15 @@ impl Station {
         topic: Topic,
         qos: QosClass,
     ) -> Result<&'a dyn Publisher, TransportError> {
-        match slot.get() {
-            Some(publisher) => Ok(publisher.as_ref()),
-            None => self.declare_steady_publisher(slot, topic, qos),
+        if let Some(publisher) = slot.get() {
+            return Ok(publisher.as_ref());
         }
-    }
-
-    /// The first publish of a steady topic: out of the way of the rest.
-    #[cold]
-    fn declare_steady_publisher<'a>(
-        &self,
-        slot: &'a OnceLock<Box<dyn Publisher>>,
-        topic: Topic,
-        qos: QosClass,
-    ) -> Result<&'a dyn Publisher, TransportError> {
         let declared = self.declare_publisher(topic, qos)?;
         Ok(slot.get_or_init(|| declared).as_ref())
     }
 
+    /// A topic's first publish: out of the way of the rest.
+    #[cold]
     fn declare_publisher(
         &self,
         topic: Topic,
