@@ -1,6 +1,7 @@
 //! The CPU time of this process's threads, read from Linux's scheduler statistics
-//! (`/proc/self/task/*/schedstat`, nanoseconds on the CPU): what each thread of the two
-//! sessions spent on a run, so that a throughput can be set against the CPU it took.
+//! (`/proc/self/task/*/schedstat`, nanoseconds on the CPU and nanoseconds ready to run but
+//! waiting for a CPU): what each thread of the two sessions spent on a run, so that a
+//! throughput can be set against the CPU it took.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -11,7 +12,8 @@ use crate::timing::median;
 #[derive(Debug, Clone)]
 pub(crate) struct Snapshot {
     taken: Instant,
-    threads: BTreeMap<u32, (String, u64)>,
+    /// By thread id: its name, its time on the CPU and its time waiting for one.
+    threads: BTreeMap<u32, (String, u64, u64)>,
 }
 
 impl Snapshot {
@@ -29,11 +31,8 @@ impl Snapshot {
             ) else {
                 continue;
             };
-            let Some(ns) = stat
-                .split_whitespace()
-                .next()
-                .and_then(|ns| ns.parse().ok())
-            else {
+            let mut fields = stat.split_whitespace().map(str::parse);
+            let (Some(Ok(ns)), Some(Ok(waited))) = (fields.next(), fields.next()) else {
                 continue;
             };
             // The main thread is named after the executable; it is called `main` here.
@@ -42,7 +41,7 @@ impl Snapshot {
             } else {
                 name.trim().to_owned()
             };
-            threads.insert(id, (name, ns));
+            threads.insert(id, (name, ns, waited));
         }
         Ok(Self {
             taken: Instant::now(),
@@ -54,15 +53,20 @@ impl Snapshot {
     /// with its digits taken out (Zenoh's `rx-0` and `rx-1` are both `rx-`), and the wall
     /// time between the two.
     pub(crate) fn since(&self, earlier: &Self) -> Usage {
-        let mut by_kind = BTreeMap::new();
-        for (id, (name, ns)) in &self.threads {
-            let before = earlier.threads.get(id).map_or(0, |(_, ns)| *ns);
+        let (mut by_kind, mut waited_ns) = (BTreeMap::new(), 0);
+        for (id, (name, ns, waited)) in &self.threads {
+            let (ns_before, waited_before) = earlier
+                .threads
+                .get(id)
+                .map_or((0, 0), |(_, ns, waited)| (*ns, *waited));
             let kind: String = name.chars().filter(|c| !c.is_ascii_digit()).collect();
-            *by_kind.entry(kind).or_insert(0) += ns.saturating_sub(before);
+            *by_kind.entry(kind).or_insert(0) += ns.saturating_sub(ns_before);
+            waited_ns += waited.saturating_sub(waited_before);
         }
         Usage {
             wall_ns: self.taken.duration_since(earlier.taken).as_nanos() as u64,
             by_kind,
+            waited_ns,
         }
     }
 }
@@ -72,6 +76,8 @@ impl Snapshot {
 pub(crate) struct Usage {
     pub(crate) wall_ns: u64,
     pub(crate) by_kind: BTreeMap<String, u64>,
+    /// All threads' time ready to run but waiting for a CPU (woken, not yet running).
+    pub(crate) waited_ns: u64,
 }
 
 impl Usage {
@@ -143,7 +149,23 @@ pub(crate) fn table(of: &[Usage], reference: &[Usage], n: u64, names: (&str, &st
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Arc;
     use std::time::Duration;
+
+    /// Spins until the kernel has counted `ns` of CPU for this thread, however busy the
+    /// machine is (for 20 s at most).
+    fn spin_for(ns: u64) {
+        let own = || -> u64 {
+            let stat = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
+            stat.split_whitespace().next().unwrap().parse().unwrap()
+        };
+        let (start, deadline) = (own(), Instant::now() + Duration::from_secs(20));
+        while own() < start + ns && Instant::now() < deadline {
+            for _ in 0..10_000 {
+                std::hint::black_box(0u64);
+            }
+        }
+    }
 
     #[test]
     fn a_busy_thread_shows_its_time_under_its_name_without_digits() {
@@ -151,18 +173,7 @@ mod tests {
         let spinner = std::thread::Builder::new()
             .name("spin-7".to_owned())
             .spawn(|| {
-                // Spins until the kernel has counted 50 ms of CPU for this thread, however
-                // busy the machine is.
-                let own = || -> u64 {
-                    let stat = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap();
-                    stat.split_whitespace().next().unwrap().parse().unwrap()
-                };
-                let (start, deadline) = (own(), Instant::now() + Duration::from_secs(20));
-                while own() < start + 50_000_000 && Instant::now() < deadline {
-                    for _ in 0..10_000 {
-                        std::hint::black_box(0u64);
-                    }
-                }
+                spin_for(50_000_000);
                 // Read before the thread ends: an ended thread is no longer listed.
                 Snapshot::now().unwrap()
             })
@@ -176,6 +187,38 @@ mod tests {
     }
 
     #[test]
+    fn threads_that_outnumber_the_cpus_show_time_waiting_for_one() {
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let before = Snapshot::now().unwrap();
+        // One spinner more than there are CPUs, each until the kernel has counted 30 ms of
+        // CPU for it: for a while at least one of them is ready to run with no CPU free.
+        // Each then waits, alive but not runnable, until the process has been read.
+        let (done, spun) = std::sync::mpsc::channel();
+        let release = Arc::new(std::sync::Barrier::new(cpus + 2));
+        let spinners: Vec<_> = (0..=cpus)
+            .map(|_| {
+                let (done, release) = (done.clone(), Arc::clone(&release));
+                std::thread::spawn(move || {
+                    spin_for(30_000_000);
+                    done.send(()).unwrap();
+                    release.wait();
+                })
+            })
+            .collect();
+        for _ in 0..=cpus {
+            spun.recv().unwrap();
+        }
+        let usage = Snapshot::now().unwrap().since(&before);
+        release.wait();
+        spinners.into_iter().for_each(|s| s.join().unwrap());
+        assert!(usage.waited_ns > 0, "{usage:?}");
+        assert!(
+            usage.waited_ns <= (cpus as u64 + 2) * usage.wall_ns,
+            "{usage:?}"
+        );
+    }
+
+    #[test]
     fn the_table_gives_each_thread_per_message_and_the_gap() {
         let run = |main, rx, wall| Usage {
             wall_ns: wall,
@@ -186,6 +229,7 @@ mod tests {
             ]
             .into_iter()
             .collect(),
+            waited_ns: 0,
         };
         // Two rounds of 1 000 messages each. The medians, raw and coop: main 300 and 350 ns,
         // rx 300 and 390 ns, walls 410 and 460 ns.

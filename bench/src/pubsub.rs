@@ -15,7 +15,8 @@
 //!   receiving session declared their key, which coop's transport does) and against the
 //!   raw exact key;
 //! - MCM → ACK_MCM round trip, back to back and at 10 Hz, against a raw ping/pong with the
-//!   same sizes and the same priority and express flag;
+//!   same sizes and the same priority and express flag, one exchange of each in turn, and
+//!   the CPU time of all threads per exchange;
 //! - what mutual TLS costs a link: raw throughput and round trips over QUIC with mutual TLS
 //!   (one stream, as coop configures it) against the same over plain TCP.
 //!
@@ -504,118 +505,230 @@ async fn pace(interval: Option<Duration>, started: Instant) {
     }
 }
 
-/// Raw Zenoh ping/pong with the bytes and QoS of an MCM and its ACK; with `wildcards`,
-/// each side subscribes with a `*` where the key has a station, as coop's beacon and robot
-/// do (`intersection/{i}/mcm/*`, `intersection/*/ack/{to}/*`).
-async fn raw_round_trips(
-    a: &zenoh::Session,
-    b: &zenoh::Session,
-    sizes: (usize, usize),
-    n: usize,
-    interval: Option<Duration>,
-    round: usize,
-    wildcards: bool,
-) -> Result<Rtts, Error> {
-    let qos = QosClass::Negotiation;
-    let (ping, pong) = (
-        format!("bench/raw/{wildcards}/ping/{round}/1"),
-        format!("bench/raw/{wildcards}/pong/{round}/2"),
-    );
-    let subscribed = |key: &str| match wildcards {
-        true => format!("{}/*", &key[..key.len() - 2]),
-        false => key.to_owned(),
-    };
-    let ponger = b
-        .declare_publisher(pong.clone())
-        .priority(priority(qos))
-        .express(true)
-        .await?;
-    let pong_payload = vec![0xa5_u8; sizes.1];
-    let _echo = b
-        .declare_subscriber(subscribed(&ping))
-        .callback(move |sample| {
-            std::hint::black_box(sample.payload().to_bytes().len());
-            let _ = ponger.put(pong_payload.clone()).wait();
-        })
-        .await?;
-    let (sender, pongs) = mpsc::sync_channel(1);
-    let _pongs = a
-        .declare_subscriber(subscribed(&pong))
-        .callback(move |sample| {
-            std::hint::black_box(sample.payload().to_bytes().len());
-            let _ = sender.try_send(());
-        })
-        .await?;
-    let pinger = a
-        .declare_publisher(ping)
-        .priority(priority(qos))
-        .express(true)
-        .await?;
-    wait_matching(&pinger).await?;
-    let ping_payload = vec![0x3c_u8; sizes.0];
-    // Warm up the path (first puts resolve routes).
-    for _ in 0..50 {
-        pinger.put(ping_payload.clone()).await?;
-        pongs.recv_timeout(Duration::from_secs(5))?;
-    }
-    let mut rtts = Vec::with_capacity(n);
-    for _ in 0..n {
-        let started = Instant::now();
-        pinger.put(ping_payload.clone()).await?;
-        tokio::task::block_in_place(|| pongs.recv_timeout(Duration::from_secs(5)))?;
-        rtts.push(started.elapsed().as_secs_f64() * 1e6);
-        pace(interval, started).await;
-    }
-    rtts.sort_by(f64::total_cmp);
-    Ok(Rtts(rtts))
+/// One way of making an MCM → ACK_MCM exchange, declared and warmed up.
+enum Exchange {
+    /// Raw Zenoh ping/pong with the bytes and QoS of an MCM and its ACK.
+    Raw {
+        pinger: zenoh::pubsub::Publisher<'static>,
+        ping: Vec<u8>,
+        pongs: mpsc::Receiver<()>,
+        _subscribers: [zenoh::pubsub::Subscriber<()>; 2],
+    },
+    /// coop: the robot publishes an MCM, the beacon's callback answers with an ACK_MCM,
+    /// the robot's callback gets it, both decoded and checked.
+    Typed {
+        robot: Station,
+        requests: Vec<Message>,
+        next: usize,
+        answers: mpsc::Receiver<RequestId>,
+        _listeners: [coop::station::Listener; 2],
+    },
 }
 
-/// coop: the robot publishes an MCM, the beacon's callback answers with an ACK_MCM, the
-/// robot's callback gets it, both decoded and checked.
-async fn typed_round_trips(
-    robot: &Station,
-    beacon: &Station,
+/// Exchanges made before any is measured: the first puts resolve routes.
+const WARM_UP: usize = 50;
+
+impl Exchange {
+    /// A raw ping/pong from `a` to `b` and back; with `wildcards`, each side subscribes
+    /// with a `*` where the key has a station, as coop's beacon and robot do
+    /// (`intersection/{i}/mcm/*`, `intersection/*/ack/{to}/*`). `round` keeps its keys
+    /// apart from those of earlier ones.
+    async fn raw(
+        a: &zenoh::Session,
+        b: &zenoh::Session,
+        sizes: (usize, usize),
+        round: usize,
+        wildcards: bool,
+    ) -> Result<Self, Error> {
+        let qos = QosClass::Negotiation;
+        let (ping, pong) = (
+            format!("bench/raw/{wildcards}/ping/{round}/1"),
+            format!("bench/raw/{wildcards}/pong/{round}/2"),
+        );
+        let subscribed = |key: &str| match wildcards {
+            true => format!("{}/*", &key[..key.len() - 2]),
+            false => key.to_owned(),
+        };
+        let ponger = b
+            .declare_publisher(pong.clone())
+            .priority(priority(qos))
+            .express(true)
+            .await?;
+        let pong_payload = vec![0xa5_u8; sizes.1];
+        let echo = b
+            .declare_subscriber(subscribed(&ping))
+            .callback(move |sample| {
+                std::hint::black_box(sample.payload().to_bytes().len());
+                let _ = ponger.put(pong_payload.clone()).wait();
+            })
+            .await?;
+        let (sender, pongs) = mpsc::sync_channel(1);
+        let pong_subscriber = a
+            .declare_subscriber(subscribed(&pong))
+            .callback(move |sample| {
+                std::hint::black_box(sample.payload().to_bytes().len());
+                let _ = sender.try_send(());
+            })
+            .await?;
+        let pinger = a
+            .declare_publisher(ping)
+            .priority(priority(qos))
+            .express(true)
+            .await?;
+        wait_matching(&pinger).await?;
+        let mut exchange = Self::Raw {
+            pinger,
+            ping: vec![0x3c_u8; sizes.0],
+            pongs,
+            _subscribers: [echo, pong_subscriber],
+        };
+        exchange.warm_up().await?;
+        Ok(exchange)
+    }
+
+    /// coop between `robot` and `beacon`, on an intersection of its own.
+    async fn typed(robot: &Station, beacon: &Station, intersection: u16) -> Result<Self, Error> {
+        let answering = beacon.clone();
+        let scope = Scope::Intersection(IntersectionId(intersection));
+        let beacon_listener = beacon.on::<Mcm, _>(scope, move |mcm| {
+            let _ = answering.publish(&ack(mcm.message.request_id, intersection));
+        })?;
+        let (sender, answers) = mpsc::sync_channel(1);
+        let robot_listener = robot.on::<AckMcm, _>(Scope::AddressedTo(robot.id()), move |ack| {
+            let _ = sender.try_send(ack.message.request_id);
+        })?;
+        let deadline = Instant::now() + Duration::from_secs(10);
+        while !robot.has_subscribers(&coop::keys::Topic::of(&mcm(0, intersection)))?
+            || !beacon.has_subscribers(&coop::keys::Topic::of(&ack(RequestId(0), intersection)))?
+        {
+            if Instant::now() > deadline {
+                return Err("the stations never matched".into());
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        let mut exchange = Self::Typed {
+            robot: robot.clone(),
+            requests: (0..=u16::MAX).map(|r| mcm(r, intersection)).collect(),
+            next: 0,
+            answers,
+            _listeners: [beacon_listener, robot_listener],
+        };
+        exchange.warm_up().await?;
+        Ok(exchange)
+    }
+
+    async fn warm_up(&mut self) -> Result<(), Error> {
+        for _ in 0..WARM_UP {
+            self.once().await?;
+        }
+        Ok(())
+    }
+
+    /// One request and its answer.
+    async fn once(&mut self) -> Result<(), Error> {
+        let answer_within = Duration::from_secs(5);
+        match self {
+            Self::Raw {
+                pinger,
+                ping,
+                pongs,
+                ..
+            } => {
+                pinger.put(ping.clone()).await?;
+                tokio::task::block_in_place(|| pongs.recv_timeout(answer_within))?;
+            }
+            Self::Typed {
+                robot,
+                requests,
+                next,
+                answers,
+                ..
+            } => {
+                let request = &requests[*next % requests.len()];
+                *next += 1;
+                robot.publish(request)?;
+                let answer = tokio::task::block_in_place(|| answers.recv_timeout(answer_within))?;
+                if let Message::Mcm(m) = request
+                    && answer != m.request_id
+                {
+                    return Err(format!("{answer:?} answered {request:?}").into());
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What [`by_turns`] measured of each way.
+struct Turns {
+    rtts: Vec<Rtts>,
+    /// With an interval, per exchange: the CPU time of all the process's threads and their
+    /// time waiting for a CPU, from a fifth of an interval after the exchange before to a
+    /// fifth of an interval after this one (the idle time between included).
+    cpu: Vec<Vec<Usage>>,
+}
+
+/// `n` exchanges of each way, the ways by turns, each turn starting with the next way so
+/// that none always goes first. With an `interval`, one exchange starts every `interval`,
+/// whichever way, so that each finds the machine as long idle as the others do, and the
+/// process's CPU time is read in the idle time after each, away from the time measured.
+async fn by_turns(
+    ways: &mut [Exchange],
     n: usize,
     interval: Option<Duration>,
-    intersection: u16,
-) -> Result<Rtts, Error> {
-    let answering = beacon.clone();
-    let scope = Scope::Intersection(IntersectionId(intersection));
-    let _beacon = beacon.on::<Mcm, _>(scope, move |mcm| {
-        let _ = answering.publish(&ack(mcm.message.request_id, intersection));
-    })?;
-    let (sender, answers) = mpsc::sync_channel(1);
-    let _robot = robot.on::<AckMcm, _>(Scope::AddressedTo(robot.id()), move |ack| {
-        let _ = sender.try_send(ack.message.request_id);
-    })?;
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while !robot.has_subscribers(&coop::keys::Topic::of(&mcm(0, intersection)))?
-        || !beacon.has_subscribers(&coop::keys::Topic::of(&ack(RequestId(0), intersection)))?
-    {
-        if Instant::now() > deadline {
-            return Err("the stations never matched".into());
+) -> Result<Turns, Error> {
+    let mut rtts = vec![Vec::with_capacity(n); ways.len()];
+    let mut cpu = vec![Vec::new(); ways.len()];
+    let mut read = match interval {
+        Some(_) => Some(Snapshot::now()?),
+        None => None,
+    };
+    for turn in 0..n {
+        for step in 0..ways.len() {
+            let way = (turn + step) % ways.len();
+            let started = Instant::now();
+            ways[way].once().await?;
+            rtts[way].push(started.elapsed().as_secs_f64() * 1e6);
+            if let (Some(interval), Some(before)) = (interval, &mut read) {
+                // Read once what the exchange set going has ended, and long before the next.
+                tokio::time::sleep(interval / 5).await;
+                let now = Snapshot::now()?;
+                cpu[way].push(now.since(before));
+                *before = now;
+            }
+            pace(interval, started).await;
         }
-        tokio::time::sleep(Duration::from_millis(5)).await;
     }
-    let requests: Vec<Message> = (0..=u16::MAX).map(|r| mcm(r, intersection)).collect();
-    for request in &requests[..50] {
-        robot.publish(request)?;
-        answers.recv_timeout(Duration::from_secs(5))?;
-    }
-    let mut rtts = Vec::with_capacity(n);
-    for i in 0..n {
-        let request = &requests[(i + 50) % requests.len()];
-        let started = Instant::now();
-        robot.publish(request)?;
-        let answer = tokio::task::block_in_place(|| answers.recv_timeout(Duration::from_secs(5)))?;
-        rtts.push(started.elapsed().as_secs_f64() * 1e6);
-        if let Message::Mcm(m) = request {
-            assert_eq!(answer, m.request_id, "the answer to this request");
+    let rtts = rtts
+        .into_iter()
+        .map(|mut samples| {
+            samples.sort_by(f64::total_cmp);
+            Rtts(samples)
+        })
+        .collect();
+    Ok(Turns { rtts, cpu })
+}
+
+/// The CPU time of all the process's threads, and their time waiting for a CPU, over
+/// `blocks` blocks of `n` exchanges back to back of each way, its blocks by turns with the
+/// others' (each turn starting with the next way).
+async fn blocks_by_turns(
+    ways: &mut [Exchange],
+    blocks: usize,
+    n: usize,
+) -> Result<Vec<Vec<Usage>>, Error> {
+    let mut usages = vec![Vec::with_capacity(blocks); ways.len()];
+    for block in 0..blocks {
+        for step in 0..ways.len() {
+            let way = (block + step) % ways.len();
+            let before = Snapshot::now()?;
+            for _ in 0..n {
+                ways[way].once().await?;
+            }
+            usages[way].push(Snapshot::now()?.since(&before));
         }
-        pace(interval, started).await;
     }
-    rtts.sort_by(f64::total_cmp);
-    Ok(Rtts(rtts))
+    Ok(usages)
 }
 
 /// How many messages and samples a run takes.
@@ -624,7 +737,7 @@ pub(crate) struct Sizes {
     /// CAMs per throughput measurement.
     messages: u64,
     rounds: usize,
-    /// Round trips back to back, and at 10 Hz, over all rounds.
+    /// Round trips of each way, back to back, and at 10 Hz.
     round_trips: usize,
     paced: usize,
 }
@@ -876,27 +989,22 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         ("back to back", sizes.round_trips, None),
         ("at 10 Hz", sizes.paced, Some(Duration::from_millis(100))),
     ] {
-        // Alternate the three in rounds, so that all see the same machine.
-        let (mut raw, mut raw_wild, mut typed) = (Vec::new(), Vec::new(), Vec::new());
-        for round in 0..rounds {
-            let per_round = count / rounds;
-            for (wildcards, samples) in [(false, &mut raw), (true, &mut raw_wild)] {
-                let raw_round =
-                    raw_round_trips(&a, &b, sizes_mcm, per_round, interval, round, wildcards);
-                samples.extend(raw_round.await?.0);
-            }
-            let intersection = 10 + round as u16 + if interval.is_some() { 100 } else { 0 };
-            let typed_round = typed_round_trips(&robot, &beacon, per_round, interval, intersection);
-            typed.extend(typed_round.await?.0);
-        }
-        let [raw, raw_wild, typed] = [raw, raw_wild, typed].map(|mut samples| {
-            samples.sort_by(f64::total_cmp);
-            Rtts(samples)
-        });
+        // A key and an intersection of their own for each of the two.
+        let (round, intersection) = match interval {
+            None => (0, 10),
+            Some(_) => (1, 110),
+        };
+        let mut ways = [
+            Exchange::raw(&a, &b, sizes_mcm, round, false).await?,
+            Exchange::raw(&a, &b, sizes_mcm, round, true).await?,
+            Exchange::typed(&robot, &beacon, intersection).await?,
+        ];
+        let Turns { rtts, cpu } = by_turns(&mut ways, count, interval).await?;
+        let [raw, raw_wild, typed] = <[Rtts; 3]>::try_from(rtts).map_err(|_| "three ways")?;
         let _ = writeln!(
             out,
-            "\nMCM ({} B) → ACK_MCM ({} B) round trip {label}, {} samples each (µs); the raw \
-             ping/pong on exact keys, and on keys subscribed with coop's wildcards:",
+            "\nMCM ({} B) → ACK_MCM ({} B) round trip {label}, {} samples each (µs), the three by \
+             turns; the raw ping/pong on exact keys, and on keys subscribed with coop's wildcards:",
             sizes_mcm.0,
             sizes_mcm.1,
             raw.0.len()
@@ -920,8 +1028,46 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
             }
             let _ = writeln!(out);
         }
+        match interval {
+            Some(_) => {
+                let how = "median, with the idle 100 ms before it";
+                let _ = write!(out, "{}", cpu_lines(how, &cpu, 1));
+            }
+            None => {
+                let n = count / CPU_BLOCKS / 5;
+                let usages = blocks_by_turns(&mut ways, CPU_BLOCKS, n).await?;
+                let how = format!("median of {CPU_BLOCKS} blocks of {n} back to back");
+                let _ = write!(out, "{}", cpu_lines(&how, &usages, n));
+            }
+        }
     }
     Ok(out)
+}
+
+/// How many blocks of exchanges back to back the round trips' CPU time is read over.
+const CPU_BLOCKS: usize = 5;
+
+/// Two lines: the CPU time of all threads per exchange and their time waiting for a CPU,
+/// in µs, of the three ways of [`pubsub`]'s round trips (raw, raw with wildcards, coop):
+/// the median over `usages` of each way, each of `exchanges` exchanges.
+fn cpu_lines(how: &str, usages: &[Vec<Usage>], exchanges: usize) -> String {
+    let mut out = String::new();
+    for (what, ns) in [
+        ("CPU time", Usage::total_ns as fn(&Usage) -> u64),
+        ("time waiting for a CPU", |usage: &Usage| usage.waited_ns),
+    ] {
+        let [raw, raw_wild, typed] = [0, 1, 2].map(|way| {
+            let per_exchange = |usage| ns(usage) as f64 / 1e3 / exchanges as f64;
+            median(usages[way].iter().map(per_exchange).collect())
+        });
+        let _ = writeln!(
+            out,
+            "  {what} of all threads per exchange, {how} (µs): raw {raw:.1}   \
+             raw, wildcards {raw_wild:.1}   coop {typed:.1}   coop − raw {:+.1}",
+            typed - raw
+        );
+    }
+    out
 }
 
 /// What coop does with a CAM sample before its callback, each part timed alone (ns): the
@@ -1207,10 +1353,13 @@ async fn links(sizes: Sizes) -> Result<String, Error> {
         tcp.push(exact(&a, &b).await?.rate);
         quic.push(exact(&qa, &qb).await?.rate);
         let per_round = sizes.round_trips / rounds;
-        let tcp_round = raw_round_trips(&a, &b, mcm_sizes, per_round, None, key_round, false);
-        tcp_rtt.extend(tcp_round.await?.0);
-        let quic_round = raw_round_trips(&qa, &qb, mcm_sizes, per_round, None, key_round, false);
-        quic_rtt.extend(quic_round.await?.0);
+        let mut ways = [
+            Exchange::raw(&a, &b, mcm_sizes, key_round, false).await?,
+            Exchange::raw(&qa, &qb, mcm_sizes, key_round, false).await?,
+        ];
+        let mut rtts = by_turns(&mut ways, per_round, None).await?.rtts.into_iter();
+        tcp_rtt.extend(rtts.next().ok_or("tcp's round trips")?.0);
+        quic_rtt.extend(rtts.next().ok_or("quic's round trips")?.0);
     }
     let _ = std::fs::remove_dir_all(&pki_dir);
     let (tcp, quic) = (median(tcp), median(quic));
@@ -1230,7 +1379,7 @@ async fn links(sizes: Sizes) -> Result<String, Error> {
     let (tcp_rtt, quic_rtt) = (Rtts(tcp_rtt), Rtts(quic_rtt));
     let _ = writeln!(
         out,
-        "Links: raw MCM-sized ping/pong back to back, {} samples each (µs):",
+        "Links: raw MCM-sized ping/pong back to back, the two by turns, {} samples each (µs):",
         tcp_rtt.0.len()
     );
     for (name, q) in [("p50", 0.5), ("p90", 0.9), ("p99", 0.99)] {
