@@ -810,6 +810,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let cam_size = Uper.encode(&cam(100, 0)).len();
 
     let (mut raw, mut typed, mut queued) = (Vec::new(), Vec::new(), Vec::new());
+    // The median raw figure of each round, for the measurements made once a round.
+    let mut raw_by_round = Vec::new();
     let (mut raw_cpu, mut typed_cpu) = (Vec::new(), Vec::new());
     let mut raw_encoded = Vec::new();
     // The two halves of the typed path, each against raw Zenoh on the other side.
@@ -821,24 +823,31 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     for round in 0..rounds {
         // A sender of its own per measurement, for the same reason as the raw keys.
         let sender = |id| station(&a, id, 1, true);
-        let id = 100 + 5 * round as u32;
+        let id = 100 + 10 * round as u32;
         let exact = |id| Scope::Station(StationId(id));
-        let typed_sender = sender(id).await?;
-        let raw_run = || raw_throughput(&a, &b, cam_size, n, round, None, Subscribed::Exact);
-        let typed_run = || typed_throughput(&typed_sender, &receiver, n, false, exact(id));
-        // The pair that the aim compares goes in either order, by turns, so that neither
-        // always runs second, on a machine the other has warmed or left busy.
-        let (raw_measured, typed_measured) = if round % 2 == 0 {
-            let raw_measured = raw_run().await?;
-            (raw_measured, typed_run().await?)
-        } else {
-            let typed_measured = typed_run().await?;
-            (raw_run().await?, typed_measured)
-        };
-        raw.push(raw_measured.rate);
-        raw_cpu.push(raw_measured.cpu);
-        typed.push(typed_measured.rate);
-        typed_cpu.push(typed_measured.cpu);
+        // The pair that the aim compares, several times a round: the machine's speed moves
+        // within a round, and more pairs make their median steadier.
+        for pair in 0..AIM_PAIRS {
+            let (key, typed_id) = (round * AIM_PAIRS + pair, id + 5 + pair as u32);
+            let typed_sender = sender(typed_id).await?;
+            let raw_run = || raw_throughput(&a, &b, cam_size, n, key, None, Subscribed::Exact);
+            let typed_run =
+                || typed_throughput(&typed_sender, &receiver, n, false, exact(typed_id));
+            // Either order, by turns, so that neither always runs second, on a machine the
+            // other has warmed or left busy.
+            let (raw_measured, typed_measured) = if key % 2 == 0 {
+                let raw_measured = raw_run().await?;
+                (raw_measured, typed_run().await?)
+            } else {
+                let typed_measured = typed_run().await?;
+                (raw_run().await?, typed_measured)
+            };
+            raw.push(raw_measured.rate);
+            raw_cpu.push(raw_measured.cpu);
+            typed.push(typed_measured.rate);
+            typed_cpu.push(typed_measured.cpu);
+        }
+        raw_by_round.push(median(raw[raw.len() - AIM_PAIRS..].to_vec()));
         raw_encoded.push(
             raw_throughput(
                 &a,
@@ -886,7 +895,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         (
             "the same, naming its encoding",
             median(raw_encoded.clone()),
-            paired(&raw_encoded, &raw),
+            paired(&raw_encoded, &raw_by_round),
         ),
         (
             "coop publish → on::<Cam>",
@@ -896,24 +905,25 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         (
             "  its sending half: publish → raw callback",
             median(sending_half.clone()),
-            paired(&sending_half, &raw),
+            paired(&sending_half, &raw_by_round),
         ),
         (
             "  its receiving half: raw put → on::<Cam>",
             median(receiving_half.clone()),
-            paired(&receiving_half, &raw),
+            paired(&receiving_half, &raw_by_round),
         ),
         (
             "coop publish → subscribe",
             median(queued.clone()),
-            paired(&queued, &raw),
+            paired(&queued, &raw_by_round),
         ),
     ];
     let raw_median = median(raw.clone());
     let _ = writeln!(
         out,
         "\nCAM throughput, {cam_size} B UPER, {n} messages, {rounds} rounds (msg/s, the median; \
-         the ratio to the raw figure of the same round, median and range):"
+         the ratio to the raw figure of the same round, median and range;\n  \
+         coop publish → on::<Cam> {AIM_PAIRS} times a round, each next to a raw run of its own):"
     );
     let _ = writeln!(
         out,
@@ -937,7 +947,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let _ = writeln!(
         out,
         "  CPU time per message on each kind of thread, from the first message published to the last received \
-         (ns,\n  the median of the rounds; Linux's /proc/self/task/*/schedstat):"
+         (ns,\n  the median of the runs; Linux's /proc/self/task/*/schedstat):"
     );
     let _ = write!(
         out,
@@ -1274,6 +1284,8 @@ const KEYS_IN_TURN: u32 = 200;
 /// trip (its median) at most this multiple of raw Zenoh's.
 const THROUGHPUT_AIM: f64 = 0.9;
 const ROUND_TRIP_AIM: f64 = 1.1;
+/// How many times a round the throughput that the aim compares is measured, with raw Zenoh.
+const AIM_PAIRS: usize = 3;
 
 fn verdict(met: bool) -> &'static str {
     if met { "met" } else { "not met" }
