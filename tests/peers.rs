@@ -419,3 +419,43 @@ async fn a_station_publishes_only_its_own_messages() {
     );
     assert_eq!(station.stats().published, 0);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_callback_that_publishes_from_inside_a_publish_on_its_session_gets_it_out() {
+    // Two stations on one Zenoh session: Zenoh calls the session's own subscribers from
+    // inside `put`, on the publishing thread, so the responder's callback publishes while
+    // the requester's publish is still under way on the same thread: nothing a publish
+    // holds (a lock, a buffer kept per thread) may be needed by the next.
+    let transport: std::sync::Arc<dyn Transport> = std::sync::Arc::new(
+        ZenohTransport::open(&ZenohConfig::local_peer(&[], &[]))
+            .await
+            .expect("session"),
+    );
+    let on_session = |id| {
+        Station::builder(SITE, StationId(id))
+            .transport(std::sync::Arc::clone(&transport))
+            .announce(false)
+            .build()
+    };
+    let requester = on_session(1).await.expect("requester");
+    let responder = on_session(2).await.expect("responder");
+    let replier = responder.clone();
+    let _listener = responder
+        .on::<Mcm, _>(Scope::Intersection(IntersectionId(5)), move |request| {
+            let reply = ack(2, 1, 5, request.message.request_id.0);
+            replier.publish(&Message::AckMcm(reply)).expect("reply");
+        })
+        .expect("listener");
+    let mut acks = requester
+        .subscribe::<AckMcm>(Scope::AddressedTo(StationId(1)))
+        .expect("acks");
+    for request in 1..=3 {
+        requester
+            .publish(&Message::Mcm(mcm(1, 5, request)))
+            .expect("request");
+    }
+    let got = take_exactly(&mut acks, 3, QUIET).await;
+    let replies: Vec<AckMcm> = got.into_iter().map(|ack| ack.message).collect();
+    assert_eq!(replies, [ack(2, 1, 5, 1), ack(2, 1, 5, 2), ack(2, 1, 5, 3)]);
+    assert_eq!(responder.stats().published, 3);
+}
