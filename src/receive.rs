@@ -191,27 +191,32 @@ pub fn decode_with(
         return Err(ReceiveError::CodecNotBuilt(codec_id));
     };
     let message = codec.decode_expecting(payload, kind)?;
-    let sender = topic.publisher();
-    if message.station_id() != sender {
-        return Err(ReceiveError::WrongSender {
-            in_key: sender,
-            in_message: message.station_id(),
-        });
-    }
-    // The key's other fields (intersection, addressee, DENM sequence, tile) must agree too,
-    // or a subscriber to one intersection could be handed another's request.
+    // The sender and the key's other fields (intersection, addressee, DENM sequence, tile)
+    // must agree, or a subscriber to one intersection could be handed another's request.
+    // One comparison of topics checks them all (every topic names its publisher); the
+    // sender is told apart only for the error.
     let own_topic = Topic::of_tiled(&message, topic.tiling());
     if own_topic != topic {
-        return Err(ReceiveError::TopicMismatch {
-            in_key: topic,
-            of_message: own_topic,
-        });
+        return Err(mismatch(topic, own_topic));
     }
     Ok(Decoded {
         topic,
         codec: codec_id,
         message,
     })
+}
+
+/// Why a message whose own topic is `of_message` does not belong on `in_key`'s key.
+#[cold]
+fn mismatch(in_key: Topic, of_message: Topic) -> ReceiveError {
+    if of_message.publisher() != in_key.publisher() {
+        ReceiveError::WrongSender {
+            in_key: in_key.publisher(),
+            in_message: of_message.publisher(),
+        }
+    } else {
+        ReceiveError::TopicMismatch { in_key, of_message }
+    }
 }
 
 /// Verifies, then decodes, a sample whose key gave `topic`, at `now`: only a signed

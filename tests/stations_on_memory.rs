@@ -322,3 +322,51 @@ async fn a_station_declares_each_key_it_publishes_on_once() {
         }
     }
 }
+
+#[test]
+fn a_message_on_another_stations_key_or_another_intersections_is_refused_for_what_differs() {
+    use coop::codec::{Codec, Uper};
+    use coop::keys::{Site, Topic};
+    use coop::receive::{ReceiveError, decode_sample};
+
+    let site = Site::new("hall").expect("site");
+    let uper = CodecId::Uper.content_type();
+    let key_of = |topic: Topic| topic.key(&site);
+    let cam_key_of_8 = key_of(Topic::Cam {
+        station: StationId(8),
+    });
+    let mcm_key = |station, intersection| {
+        key_of(Topic::Mcm {
+            intersection: IntersectionId(intersection),
+            station: StationId(station),
+        })
+    };
+
+    // Station 9 speaking as 8.
+    let of_9 = Uper.encode(&Message::Cam(cam(9, 1)));
+    assert!(matches!(
+        decode_sample(&cam_key_of_8, uper, &of_9),
+        Err(ReceiveError::WrongSender { in_key, in_message })
+            if in_key == StationId(8) && in_message == StationId(9)
+    ));
+    // Station 7's request at intersection 4, on its key for intersection 3.
+    let at_4 = Uper.encode(&Message::Mcm(mcm(7, 4, 1)));
+    assert!(matches!(
+        decode_sample(&mcm_key(7, 3), uper, &at_4),
+        Err(ReceiveError::TopicMismatch { in_key, of_message })
+            if in_key.intersection() == Some(IntersectionId(3))
+                && of_message.intersection() == Some(IntersectionId(4))
+    ));
+    // Both wrong: the sender is what is reported.
+    assert!(matches!(
+        decode_sample(&mcm_key(8, 3), uper, &at_4),
+        Err(ReceiveError::WrongSender { in_key, in_message })
+            if in_key == StationId(8) && in_message == StationId(7)
+    ));
+    // Where they belong, both pass.
+    let cam_key_of_9 = key_of(Topic::Cam {
+        station: StationId(9),
+    });
+    assert!(decode_sample(&cam_key_of_9, uper, &of_9).is_ok());
+    assert!(decode_sample(&mcm_key(7, 4), uper, &at_4).is_ok());
+}
