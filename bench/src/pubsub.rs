@@ -679,13 +679,9 @@ async fn by_turns(
 ) -> Result<Turns, Error> {
     let mut rtts = vec![Vec::with_capacity(n); ways.len()];
     let mut cpu = vec![Vec::new(); ways.len()];
-    let mut read = match interval {
-        Some(_) => Some(Snapshot::now()?),
-        None => None,
-    };
+    let mut read = interval.map(|_| Snapshot::now()).transpose()?;
     for turn in 0..n {
-        for step in 0..ways.len() {
-            let way = (turn + step) % ways.len();
+        for way in turn_order(turn, ways.len()) {
             let started = Instant::now();
             ways[way].once().await?;
             rtts[way].push(started.elapsed().as_secs_f64() * 1e6);
@@ -709,6 +705,12 @@ async fn by_turns(
     Ok(Turns { rtts, cpu })
 }
 
+/// The ways in the order of turn `turn`: each turn starts with the next way, so that none
+/// always goes first.
+fn turn_order(turn: usize, ways: usize) -> impl Iterator<Item = usize> {
+    (0..ways).map(move |step| (turn + step) % ways)
+}
+
 /// The CPU time of all the process's threads, and their time waiting for a CPU, over
 /// `blocks` blocks of `n` exchanges back to back of each way, its blocks by turns with the
 /// others' (each turn starting with the next way).
@@ -719,8 +721,7 @@ async fn blocks_by_turns(
 ) -> Result<Vec<Vec<Usage>>, Error> {
     let mut usages = vec![Vec::with_capacity(blocks); ways.len()];
     for block in 0..blocks {
-        for step in 0..ways.len() {
-            let way = (block + step) % ways.len();
+        for way in turn_order(block, ways.len()) {
             let before = Snapshot::now()?;
             for _ in 0..n {
                 ways[way].once().await?;
@@ -1044,7 +1045,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
                 let _ = write!(out, "{}", cpu_lines(how, &cpu, 1));
             }
             None => {
-                let n = count / CPU_BLOCKS / 5;
+                let n = count / CPU_BLOCKS / CPU_SHARE;
                 let usages = blocks_by_turns(&mut ways, CPU_BLOCKS, n).await?;
                 let how = format!("median of {CPU_BLOCKS} blocks of {n} back to back");
                 let _ = write!(out, "{}", cpu_lines(&how, &usages, n));
@@ -1056,6 +1057,9 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
 
 /// How many blocks of exchanges back to back the round trips' CPU time is read over.
 const CPU_BLOCKS: usize = 5;
+/// The blocks together make one exchange of each way for this many timed back to back: the
+/// CPU figures need fewer than the round trips' percentiles.
+const CPU_SHARE: usize = 5;
 
 /// Two lines: the CPU time of all threads per exchange and their time waiting for a CPU,
 /// in µs, of the three ways of [`pubsub`]'s round trips (raw, raw with wildcards, coop):
