@@ -19,8 +19,14 @@ if [ ! -x "$venv/bin/python" ] || [ "$pins" != "$(cat "$venv/pins" 2>/dev/null)"
     printf '%s' "$pins" > "$venv/pins"
 fi
 
-cargo build --quiet --bin coop --manifest-path "$root/Cargo.toml"
-coop="${CARGO_TARGET_DIR:-$root/target}/debug/coop"
+# COOP_BIN: a coop binary already built (.ci/run gives the one its `cargo test` built, which
+# a plain `cargo build --bin coop` would build again, Zenoh and all, with other features).
+if [ -n "${COOP_BIN:-}" ]; then
+    coop=$COOP_BIN
+else
+    cargo build --quiet --bin coop --manifest-path "$root/Cargo.toml"
+    coop="${CARGO_TARGET_DIR:-$root/target}/debug/coop"
+fi
 "$venv/bin/python" "$here/asn1_interop.py" check --coop "$coop"
 "$venv/bin/python" "$here/zenoh_interop.py" --coop "$coop"
 "$venv/bin/python" "$here/etsi_cam.py" check
