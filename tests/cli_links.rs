@@ -6,6 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
+mod support;
+use support::free_port;
+
 const MCM: &str = r#"{"station_id":2,"generation_time":45691,"station_type":"iav","current_position":{"x":4.2,"y":-1.35},"maneuver":{"id_intersection":1,"direction":"straight","entry_arm":2},"request_id":1,"phase":"request","eta":4.5,"task_priority":3,"urgency":0}"#;
 
 fn coop(dir: &Path, args: &[&str]) -> Output {
@@ -30,13 +33,6 @@ fn failed_with(output: &Output, expected: &str, what: &dyn std::fmt::Debug) {
     let error = text(&output.stderr);
     assert!(!output.status.success(), "{what:?} succeeded");
     assert!(error.contains(expected), "{what:?}: {error}");
-}
-
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|socket| socket.local_addr())
-        .map(|address| address.port())
-        .expect("a free port")
 }
 
 fn fresh_dir(name: &str) -> PathBuf {

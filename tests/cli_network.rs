@@ -7,18 +7,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+mod support;
+use support::free_port;
+
 const MCM: &str = r#"{"station_id":2,"generation_time":45691,"station_type":"iav","current_position":{"x":4.2,"y":-1.35},"maneuver":{"id_intersection":1,"direction":"straight","entry_arm":2},"request_id":1,"phase":"request","eta":4.5,"task_priority":3,"urgency":0}"#;
 
 /// An Ed25519 key written by OpenSSL, and its public key (security/tests/keys).
 const KEY: &str = include_str!("../security/tests/keys/station-7.pem");
 const PUBLIC_HEX: &str = include_str!("../security/tests/keys/station-7.pub.hex");
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 fn coop() -> Command {
     Command::new(env!("CARGO_BIN_EXE_coop"))
