@@ -426,8 +426,8 @@ async fn a_callback_that_publishes_from_inside_a_publish_on_its_session_gets_it_
     // inside `put`, on the publishing thread, so the responder's callback publishes while
     // the requester's publish is still under way on the same thread: nothing a publish
     // holds (a lock, a buffer kept per thread) may be needed by the next.
-    // A session that neither listens nor connects: Zenoh's default listener, on a port
-    // the system picks, could take one that another test here has just found free.
+    // A session that neither listens nor connects: it needs no link, and Zenoh's default
+    // listener would open a port for nothing.
     let no_links = std::env::temp_dir().join(format!("coop-no-links-{}.json5", std::process::id()));
     std::fs::write(&no_links, "{ listen: { endpoints: [] } }").expect("config file");
     let config = ZenohConfig {
