@@ -87,6 +87,89 @@ impl Usage {
     }
 }
 
+/// The whole machine's CPU time so far, from the first line of `/proc/stat`, so that a run
+/// can tell how much of the machine others took while it ran (a ratio measured while
+/// another process competed for the two CPUs says little of coop).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Machine {
+    /// Ticks of every CPU running anything, in user or kernel mode, but stolen ones.
+    busy: u64,
+    /// Ticks in which the hypervisor ran something else on this machine's CPUs.
+    stolen: u64,
+}
+
+/// Linux counts `/proc/stat` in USER_HZ ticks, 100 a second on every architecture it
+/// exports to user space.
+const NS_PER_TICK: u64 = 10_000_000;
+
+impl Machine {
+    pub(crate) fn now() -> std::io::Result<Self> {
+        let stat = std::fs::read_to_string("/proc/stat")?;
+        let bad = || std::io::Error::new(std::io::ErrorKind::InvalidData, "/proc/stat");
+        let line = stat
+            .lines()
+            .next()
+            .filter(|line| line.starts_with("cpu "))
+            .ok_or_else(bad)?;
+        let ticks: Vec<u64> = line
+            .split_whitespace()
+            .skip(1)
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .map_err(|_| bad())?;
+        // user nice system idle iowait irq softirq steal (guest time is within user's).
+        let [user, nice, system, _idle, _iowait, irq, softirq, steal, ..] = ticks[..] else {
+            return Err(bad());
+        };
+        Ok(Self {
+            busy: user + nice + system + irq + softirq,
+            stolen: steal,
+        })
+    }
+
+    /// The busy and the stolen CPU time since `earlier`, in nanoseconds.
+    pub(crate) fn since(&self, earlier: &Self) -> (u64, u64) {
+        (
+            self.busy.saturating_sub(earlier.busy) * NS_PER_TICK,
+            self.stolen.saturating_sub(earlier.stolen) * NS_PER_TICK,
+        )
+    }
+}
+
+/// How the machine's CPUs were shared over stretches of a run: this process, everything
+/// else, and the hypervisor's stolen time, added up over the stretches.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Shares {
+    wall_ns: u64,
+    process_ns: u64,
+    others_ns: u64,
+    stolen_ns: u64,
+}
+
+impl Shares {
+    /// One stretch: the machine's `busy` and `stolen` time over it, and the process's use.
+    pub(crate) fn add(&mut self, busy: u64, stolen: u64, process: &Usage) {
+        self.wall_ns += process.wall_ns;
+        self.process_ns += process.total_ns();
+        self.others_ns += busy.saturating_sub(process.total_ns());
+        self.stolen_ns += stolen;
+    }
+}
+
+impl std::fmt::Display for Shares {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let cpus = |ns: u64| ns as f64 / self.wall_ns.max(1) as f64;
+        write!(
+            f,
+            "the CPUs while the pairs ran (/proc/stat, 10 ms ticks): this process {:.2}, everything else {:.2}, \
+             stolen by the hypervisor {:.2}",
+            cpus(self.process_ns),
+            cpus(self.others_ns),
+            cpus(self.stolen_ns)
+        )
+    }
+}
+
 /// What a thread of each kind does here, for the table's rows.
 fn role(kind: &str) -> &str {
     match kind {
@@ -184,6 +267,30 @@ mod tests {
         assert!(spun >= 50_000_000, "{usage:?}");
         assert!(spun <= usage.wall_ns, "{usage:?}");
         assert!(usage.total_ns() >= spun);
+    }
+
+    #[test]
+    fn the_machine_counts_at_least_the_cpu_time_this_process_spent() {
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
+        let (machine, process) = (Machine::now().unwrap(), Snapshot::now().unwrap());
+        spin_for(200_000_000);
+        let (busy, stolen) = Machine::now().unwrap().since(&machine);
+        let usage = Snapshot::now().unwrap().since(&process);
+        let spent = usage.total_ns();
+        // The machine's ticks are 10 ms each, the process's nanoseconds exact: within two
+        // ticks a CPU, the machine ran at least what this process ran, and no more than its
+        // CPUs could in the time.
+        let slack = 2 * cpus * NS_PER_TICK;
+        assert!(spent >= 200_000_000, "{spent}");
+        assert!(
+            busy + slack >= spent,
+            "busy {busy} < this process's {spent}"
+        );
+        assert!(
+            busy + stolen <= cpus * usage.wall_ns + slack,
+            "busy {busy} and stolen {stolen} in {} ns on {cpus} CPUs",
+            usage.wall_ns
+        );
     }
 
     #[test]

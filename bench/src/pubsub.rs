@@ -45,7 +45,7 @@ use std::fmt::Write as _;
 
 use zenoh::Wait;
 
-use crate::cpu::{Snapshot, Usage};
+use crate::cpu::{Machine, Snapshot, Usage};
 use crate::timing::median;
 use zenoh::qos::CongestionControl;
 
@@ -814,6 +814,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     // The median raw figure of each round, for the measurements made once a round.
     let mut raw_by_round = Vec::new();
     let (mut raw_cpu, mut typed_cpu) = (Vec::new(), Vec::new());
+    let mut during_pairs = crate::cpu::Shares::default();
     let mut raw_encoded = Vec::new();
     // The two halves of the typed path, each against raw Zenoh on the other side.
     let (mut sending_half, mut receiving_half) = (Vec::new(), Vec::new());
@@ -828,6 +829,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         let exact = |id| Scope::Station(StationId(id));
         // The pair that the aim compares, several times a round: the machine's speed moves
         // within a round, and more pairs make their median steadier.
+        let (machine_before, process_before) = (Machine::now()?, Snapshot::now()?);
         for pair in 0..AIM_PAIRS {
             let (key, typed_id) = (round * AIM_PAIRS + pair, id + 5 + pair as u32);
             let typed_sender = sender(typed_id).await?;
@@ -848,6 +850,9 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
             typed.push(typed_measured.rate);
             typed_cpu.push(typed_measured.cpu);
         }
+        let (busy, stolen) = Machine::now()?.since(&machine_before);
+        let process = Snapshot::now()?.since(&process_before);
+        during_pairs.add(busy, stolen, &process);
         raw_by_round.push(median(raw[raw.len() - AIM_PAIRS..].to_vec()));
         raw_encoded.push(
             raw_throughput(
@@ -955,6 +960,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         "{}",
         crate::cpu::table(&typed_cpu, &raw_cpu, n, ("coop", "raw"))
     );
+    let _ = writeln!(out, "  {during_pairs}");
     let raw = raw_median;
     let (raw_wildcard, raw_declared) = (median(raw_wildcard), median(raw_declared));
     let typed_site = median(typed_site);
