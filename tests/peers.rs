@@ -426,17 +426,11 @@ async fn a_callback_that_publishes_from_inside_a_publish_on_its_session_gets_it_
     // inside `put`, on the publishing thread, so the responder's callback publishes while
     // the requester's publish is still under way on the same thread: nothing a publish
     // holds (a lock, a buffer kept per thread) may be needed by the next.
-    // A session that neither listens nor connects: it needs no link, and Zenoh's default
-    // listener would open a port for nothing.
-    let no_links = std::env::temp_dir().join(format!("coop-no-links-{}.json5", std::process::id()));
-    std::fs::write(&no_links, "{ listen: { endpoints: [] } }").expect("config file");
-    let config = ZenohConfig {
-        file: Some(no_links.clone()),
-        ..ZenohConfig::local_peer(&[], &[])
-    };
-    let transport: std::sync::Arc<dyn Transport> =
-        std::sync::Arc::new(ZenohTransport::open(&config).await.expect("session"));
-    std::fs::remove_file(&no_links).expect("config file removed");
+    let transport: std::sync::Arc<dyn Transport> = std::sync::Arc::new(
+        ZenohTransport::open(&ZenohConfig::local_peer(&[], &[]))
+            .await
+            .expect("session"),
+    );
     let on_session = |id| {
         Station::builder(SITE, StationId(id))
             .transport(std::sync::Arc::clone(&transport))
