@@ -45,7 +45,7 @@ use std::fmt::Write as _;
 
 use zenoh::Wait;
 
-use crate::cpu::{Machine, Snapshot, Usage};
+use crate::cpu::{Machine, Shares, Snapshot, Usage};
 use crate::timing::median;
 use zenoh::qos::CongestionControl;
 
@@ -814,7 +814,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     // The median raw figure of each round, for the measurements made once a round.
     let mut raw_by_round = Vec::new();
     let (mut raw_cpu, mut typed_cpu) = (Vec::new(), Vec::new());
-    let mut during_pairs = crate::cpu::Shares::default();
+    let mut during_pairs = Shares::default();
     let mut raw_encoded = Vec::new();
     // The two halves of the typed path, each against raw Zenoh on the other side.
     let (mut sending_half, mut receiving_half) = (Vec::new(), Vec::new());
