@@ -29,6 +29,7 @@ pub fn wall_now() -> Duration {
 }
 
 /// The wall-clock time now since the Unix epoch, from the counter (see the module docs).
+#[inline]
 pub fn arrival_time() -> Duration {
     ANCHOR.with(|anchor| time_at(counter(), anchor, wall_now))
 }
@@ -62,7 +63,9 @@ thread_local! {
 
 /// The time now on `clock`, counted from the thread's `anchor`, which is taken again from
 /// `wall` when it is [`REANCHOR`] old, or ahead of the counter (which moved to a core whose
-/// counter lags, or a mock that went back).
+/// counter lags, or a mock that went back). Inlined into a subscription's callback, with
+/// the rare exact reading kept out of line.
+#[inline]
 fn time_at(
     clock: &quanta::Clock,
     anchor: &Cell<Option<Anchor>>,
@@ -85,6 +88,8 @@ fn time_at(
 /// A reading of both clocks, the counter's taken on either side of the wall clock's; a
 /// pair that something came between is taken again, twice at most, and the closest pair
 /// kept.
+#[cold]
+#[inline(never)]
 fn exact(clock: &quanta::Clock, wall: impl Fn() -> Duration) -> Anchor {
     let take = || {
         let before = clock.raw();
