@@ -897,6 +897,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         (median(ratios), low, high)
     };
     let typed_ratio = paired(&typed, &raw);
+    let typed_pooled = pooled(&typed, &raw);
     let rows = [
         (
             "the same, naming its encoding",
@@ -946,6 +947,11 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
                 out,
                 "   aim ≥ {THROUGHPUT_AIM}×: {}",
                 verdict(ratio >= THROUGHPUT_AIM)
+            );
+            let _ = write!(
+                out,
+                "\n  {:<42} {:>10}   ratio {typed_pooled:.2}×",
+                "  the pairs' time together", ""
             );
         }
         let _ = writeln!(out);
@@ -1297,6 +1303,14 @@ const ROUND_TRIP_AIM: f64 = 1.1;
 /// How many times a round the throughput that the aim compares is measured, with raw Zenoh.
 const AIM_PAIRS: usize = 3;
 
+/// The ratio of two sets of rates of runs of the same size, taken as one long run each:
+/// the time of all `to`'s runs over the time of all `of`'s. Where the median of the pairs'
+/// ratios follows a few pairs near the middle, this weighs every pair by its time.
+fn pooled(of: &[f64], to: &[f64]) -> f64 {
+    let time = |rates: &[f64]| rates.iter().map(|rate| rate.recip()).sum::<f64>();
+    time(to) / time(of)
+}
+
 fn verdict(met: bool) -> &'static str {
     if met { "met" } else { "not met" }
 }
@@ -1414,4 +1428,18 @@ async fn links(sizes: Sizes) -> Result<String, Error> {
         );
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pooled_ratio_weighs_each_pair_by_its_time() {
+        // Two pairs: one where coop ran at half raw's rate, one at 1.5 times. Their
+        // ratios' median is 1.0; together coop took 4/3 of raw's time.
+        let (typed, raw) = ([1.0e6, 3.0e6], [2.0e6, 2.0e6]);
+        assert!((pooled(&typed, &raw) - 0.75).abs() < 1e-12);
+        assert!((pooled(&raw, &raw) - 1.0).abs() < 1e-12);
+    }
 }
