@@ -25,9 +25,7 @@ const BEACON: StationId = StationId(100);
 
 #[tokio::main]
 async fn main() -> Result<(), Error> {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
+    let port = coop::transport::ports::free_loopback_port()?;
     let endpoint = vec![format!("tcp/127.0.0.1:{port}")];
     let beacon = Station::builder("example", BEACON)
         .station_type(StationType::Beacon)

@@ -459,21 +459,3 @@ async fn a_callback_that_publishes_from_inside_a_publish_on_its_session_gets_it_
     assert_eq!(replies, [ack(2, 1, 5, 1), ack(2, 1, 5, 2), ack(2, 1, 5, 3)]);
     assert_eq!(responder.stats().published, 3);
 }
-
-#[test]
-fn free_ports_are_distinct_bind_for_tcp_and_udp_and_lie_below_the_kernels_own() {
-    let ports: Vec<u16> = (0..200).map(|_| free_port()).collect();
-    let distinct: std::collections::BTreeSet<u16> = ports.iter().copied().collect();
-    assert_eq!(distinct.len(), ports.len(), "a port handed out twice");
-    // Below the range the kernel picks from, no listener on port 0 and no outgoing
-    // connection can take one of them before the test binds it.
-    let range = test_ports().expect("this machine leaves room below the kernel's ports");
-    for &port in &ports {
-        assert!(
-            range.contains(&u32::from(port)),
-            "{port} is not in {range:?}"
-        );
-        std::net::TcpListener::bind(("127.0.0.1", port)).expect("tcp");
-        std::net::UdpSocket::bind(("127.0.0.1", port)).expect("udp");
-    }
-}

@@ -16,6 +16,7 @@ use coop_core::message::MessageKind;
 use coop_core::station::{Station as Core, StationEvent};
 use coop_core::units::Timestamp;
 use coop_security::certificates::{self, Issued, Subject, Validity};
+use coop_transport::ports::free_loopback_port;
 use coop_transport::zenoh::{Tls, ZenohConfig};
 use coop_transport::{Declaration, PresenceEvent};
 use tokio::sync::mpsc;
@@ -117,18 +118,6 @@ fn live_error(what: &str, error: impl std::fmt::Display) -> SimError {
     SimError::Live(format!("{what}: {error}"))
 }
 
-/// A loopback port nobody listens on now, for TCP and for UDP (QUIC).
-fn free_port() -> Result<u16, SimError> {
-    loop {
-        let tcp = std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|listener| listener.local_addr())
-            .map_err(|error| live_error("no free loopback port", error))?;
-        if std::net::UdpSocket::bind(tcp).is_ok() {
-            return Ok(tcp.port());
-        }
-    }
-}
-
 /// The presence key by which station `index` says it has subscribed.
 fn ready_key(index: usize) -> String {
     format!("coop-sim/ready/{index}")
@@ -141,7 +130,8 @@ impl Fleet for Live {
         station_type: StationType,
         security: Option<Security>,
     ) -> Result<usize, SimError> {
-        let port = free_port()?;
+        let port =
+            free_loopback_port().map_err(|error| live_error("no free loopback port", error))?;
         let connect: Vec<String> = self.ports.iter().map(|&p| self.endpoint(p)).collect();
         let config = ZenohConfig {
             tls: self

@@ -27,49 +27,10 @@ pub(crate) const SITE: &str = "test-site";
 /// Every wait in these tests is bounded by this.
 pub(crate) const PATIENCE: Duration = Duration::from_secs(10);
 
-/// A loopback port nobody uses now, for TCP and for UDP (QUIC), that nothing else will take
-/// before the test binds it: it is found below the range from which the kernel picks the
-/// port of a listener on port 0 and the local port of an outgoing connection. A port the
-/// kernel had picked, then freed, was taken back by a session of a test running beside
-/// (ci76: "Address already in use").
+/// A loopback port nobody uses now, for TCP and for UDP (QUIC), below the kernel's own
+/// range ([`coop::transport::ports`] says why).
 pub(crate) fn free_port() -> u16 {
-    // Ports handed out by this process, each tried once; the start depends on the process,
-    // so that test binaries running one after another begin apart.
-    static HANDED: AtomicU32 = AtomicU32::new(0);
-    let Some(range) = test_ports() else {
-        // No room below the kernel's range: take a port it picks, as before.
-        return picked_by_the_kernel();
-    };
-    let span = range.end - range.start;
-    let start = std::process::id().wrapping_mul(7919) % span;
-    for _ in 0..span {
-        let handed = HANDED.fetch_add(1, Ordering::Relaxed);
-        let port = (range.start + (start + handed) % span) as u16;
-        let tcp = std::net::TcpListener::bind(("127.0.0.1", port));
-        let udp = std::net::UdpSocket::bind(("127.0.0.1", port));
-        if tcp.is_ok() && udp.is_ok() {
-            return port;
-        }
-    }
-    panic!("no free loopback port in {range:?}");
-}
-
-/// The ports [`free_port`] hands out: from 20 000 up to the first of the kernel's range for
-/// ports it picks (Linux: net.ipv4.ip_local_port_range; where that cannot be read, the
-/// range IANA gives), if that leaves room.
-pub(crate) fn test_ports() -> Option<std::ops::Range<u32>> {
-    let kernels_from = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
-        .ok()
-        .and_then(|range| range.split_whitespace().next()?.parse().ok())
-        .unwrap_or(49_152);
-    (kernels_from > 21_000).then_some(20_000..kernels_from)
-}
-
-fn picked_by_the_kernel() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|listener| listener.local_addr())
-        .map(|address| address.port())
-        .expect("a free loopback port")
+    coop::transport::ports::free_loopback_port().expect("a free loopback port")
 }
 
 pub(crate) fn endpoint(port: u16) -> String {

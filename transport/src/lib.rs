@@ -19,6 +19,7 @@
 pub mod clock;
 pub mod keyexpr;
 pub mod memory;
+pub mod ports;
 mod qos;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
