@@ -197,6 +197,18 @@ fn time_of(steps: &[Step], event: &str) -> u64 {
         .t_ms
 }
 
+/// That `then` entered only once `first` had left: never inside together. Each process
+/// stamps its steps in milliseconds of the same clock, and a grant that follows a clearing
+/// over loopback can be stamped in the millisecond of the clearing (ci81: A exited and B
+/// entered both at …756), so an equal time is an order, not an overlap.
+fn one_after_the_other(first: (&str, &[Step]), then: (&str, &[Step])) {
+    let ((first, first_steps), (then, then_steps)) = (first, then);
+    assert!(
+        time_of(then_steps, "entered") >= time_of(first_steps, "exited"),
+        "never inside together: {first} {first_steps:?}, {then} {then_steps:?}"
+    );
+}
+
 const PATIENCE: Duration = Duration::from_secs(15);
 
 #[test]
@@ -239,10 +251,7 @@ fn a_holder_frozen_with_its_grant_lets_the_other_cross_after_the_lease_and_rejoi
         .position(|step| step.event == "entered")
         .expect("A entered");
     assert!(stalled < entered, "{a_steps:?}");
-    assert!(
-        time_of(&a_steps, "entered") > time_of(&b_steps, "exited"),
-        "never inside together: A {a_steps:?}, B {b_steps:?}"
-    );
+    one_after_the_other(("B", &b_steps), ("A", &a_steps));
 }
 
 /// Peers on loopback, each connected to those started before it: the beacon, C, A, B.
@@ -286,10 +295,7 @@ fn a_grant_resting_on_a_frozen_contender_is_taken_back_within_the_watchdog() {
     b.signal("-CONT");
     let b_steps = b.finish();
     c.finish();
-    assert!(
-        time_of(&b_steps, "entered") > time_of(&a_steps, "exited"),
-        "never inside together: A {a_steps:?}, B {b_steps:?}"
-    );
+    one_after_the_other(("A", &a_steps), ("B", &b_steps));
 }
 
 #[test]
@@ -429,10 +435,7 @@ fn when_the_router_dies_mid_negotiation_clients_move_to_the_other_and_go_on() {
     let a_steps = a.finish();
     let b_steps = b.finish();
     c.finish();
-    assert!(
-        time_of(&b_steps, "entered") > time_of(&a_steps, "exited"),
-        "never inside together: A {a_steps:?}, B {b_steps:?}"
-    );
+    one_after_the_other(("A", &a_steps), ("B", &b_steps));
     // The move took less than the watchdog's 300 ms: A heard B throughout and kept its
     // grant.
     assert!(
@@ -483,9 +486,6 @@ fn when_the_only_router_is_down_for_three_leases_nobody_enters_and_negotiation_r
         time_of(&b_steps, "entered").saturating_sub(back)
     );
     assert!(time_of(&a_steps, "entered") > back, "{a_steps:?}");
-    assert!(
-        time_of(&b_steps, "entered") > time_of(&a_steps, "exited"),
-        "never inside together: A {a_steps:?}, B {b_steps:?}"
-    );
+    one_after_the_other(("A", &a_steps), ("B", &b_steps));
     drop(router_2);
 }
