@@ -101,9 +101,14 @@ mod tests {
     }
 
     #[test]
-    fn a_port_in_use_is_passed_over() {
-        let port = free_loopback_port().expect("a free port");
-        let _held = TcpListener::bind((Ipv4Addr::LOCALHOST, port)).expect("tcp");
-        assert!(!is_free(port));
+    fn a_port_held_for_tcp_or_for_udp_alone_is_not_free() {
+        let (tcp, udp) = (
+            free_loopback_port().expect("a free port"),
+            free_loopback_port().expect("a free port"),
+        );
+        let _tcp = TcpListener::bind((Ipv4Addr::LOCALHOST, tcp)).expect("tcp");
+        let _udp = UdpSocket::bind((Ipv4Addr::LOCALHOST, udp)).expect("udp");
+        assert!(!is_free(tcp), "{tcp} is held for TCP");
+        assert!(!is_free(udp), "{udp} is held for UDP");
     }
 }
