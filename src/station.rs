@@ -27,6 +27,7 @@
 //! # }
 //! ```
 
+use std::cell::Cell;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
@@ -529,6 +530,17 @@ struct Inner {
 /// CPM keys, and recent DENMs (its untiled CAM and CPM keys are kept apart, in `steady`).
 const MAX_PUBLISHERS: usize = 64;
 
+thread_local! {
+    /// The buffer a thread encodes the messages it publishes into, kept for its next one:
+    /// a transport copies what it sends, so a publish allocates only what the transport
+    /// keeps (one allocation a CAM on Zenoh, where encoding into a new `Vec` made two).
+    static ENCODED: Cell<Vec<u8>> = const { Cell::new(Vec::new()) };
+}
+
+/// The largest buffer [`ENCODED`] keeps: a rare large CPM's is given back rather than held
+/// by the thread for good.
+const KEPT_ENCODING_CAPACITY: usize = 16 * 1024;
+
 impl std::fmt::Debug for Station {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Station")
@@ -616,17 +628,26 @@ impl Station {
                 kept.as_ref()
             }
         };
-        let mut payload = Vec::with_capacity(64);
-        inner.codec.encode_into(message, &mut payload);
-        if let Some(signer) = &inner.signer {
-            let now = Timestamp::from_duration(inner.transport.now());
-            let mut signer = signer
-                .lock()
-                .unwrap_or_else(|poisoned| poisoned.into_inner());
-            payload = signer.sign(now, inner.codec.id(), &payload);
+        // A publish from inside this one's put (a local subscriber's callback publishing in
+        // turn) finds the buffer taken and starts one of its own.
+        let mut encoded = ENCODED.take();
+        encoded.clear();
+        inner.codec.encode_into(message, &mut encoded);
+        let put = match &inner.signer {
+            None => publisher.put(&encoded).map(|()| encoded.len()),
+            Some(signer) => {
+                let now = Timestamp::from_duration(inner.transport.now());
+                let mut signer = signer
+                    .lock()
+                    .unwrap_or_else(|poisoned| poisoned.into_inner());
+                let sealed = signer.sign(now, inner.codec.id(), &encoded);
+                publisher.put(&sealed).map(|()| sealed.len())
+            }
+        };
+        if encoded.capacity() <= KEPT_ENCODING_CAPACITY {
+            ENCODED.set(encoded);
         }
-        let size = payload.len();
-        publisher.put(payload)?;
+        let size = put?;
         inner.counters.published.fetch_add(1, Ordering::Relaxed);
         Ok(size)
     }

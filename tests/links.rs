@@ -183,7 +183,7 @@ async fn mutual_tls_admits_a_station_of_the_site_and_refuses_one_without_a_certi
     within("the message over TLS", async {
         loop {
             admitted
-                .publish(key, b"over tls".to_vec(), "test", QosClass::Awareness)
+                .publish(key, b"over tls", "test", QosClass::Awareness)
                 .expect("put");
             sent += 1;
             for _ in 0..50 {
@@ -374,24 +374,17 @@ async fn a_router_with_the_rosters_access_control_lets_each_station_put_only_on_
             (&masquerade_mcm, QosClass::Negotiation),
             (&outside_the_site, QosClass::Awareness),
         ] {
-            three
-                .publish(key, b"forged".to_vec(), "test", qos)
-                .expect("put");
+            three.publish(key, b"forged", "test", qos).expect("put");
         }
-        nine.publish(
-            &outsider_cam,
-            b"outsider".to_vec(),
-            "test",
-            QosClass::Awareness,
-        )
-        .expect("put");
+        nine.publish(&outsider_cam, b"outsider", "test", QosClass::Awareness)
+            .expect("put");
     }
     for _ in 0..SAMPLES {
         three
-            .publish(&own_cam, b"cam".to_vec(), "test", QosClass::Awareness)
+            .publish(&own_cam, b"cam", "test", QosClass::Awareness)
             .expect("put");
         three
-            .publish(&own_mcm, b"mcm".to_vec(), "test", QosClass::Negotiation)
+            .publish(&own_mcm, b"mcm", "test", QosClass::Negotiation)
             .expect("put");
     }
     let expected = BTreeMap::from([(own_cam.clone(), SAMPLES), (own_mcm.clone(), SAMPLES)]);

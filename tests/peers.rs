@@ -340,10 +340,10 @@ async fn bad_samples_are_counted_and_never_passed_on() {
         (&key_of_8, [good.as_slice(), &[0]].concat(), uper), // trailing byte
     ];
     for (key, payload, encoding) in bad {
-        raw.publish(key, payload, encoding, QosClass::Awareness)
+        raw.publish(key, &payload, encoding, QosClass::Awareness)
             .expect("publish");
     }
-    raw.publish(&key_of_8, good, uper, QosClass::Awareness)
+    raw.publish(&key_of_8, &good, uper, QosClass::Awareness)
         .expect("publish");
 
     let got = take_exactly(&mut cams, 1, QUIET).await;

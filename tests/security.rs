@@ -110,7 +110,7 @@ impl Wiretap {
 
     fn put(&self, key: &str, bytes: Vec<u8>, encoding: &str) {
         self.endpoint
-            .publish(key, bytes, encoding, QosClass::Awareness)
+            .publish(key, &bytes, encoding, QosClass::Awareness)
             .expect("put");
     }
 }

@@ -219,7 +219,7 @@ async fn on_a_tiled_site_a_cam_reaches_its_tile_and_the_site_not_the_next_tile()
     let codec = CodecId::Uper.codec().expect("built in");
     let mut bytes = Vec::new();
     codec.encode_into(&Message::Cam(cam(5, 51)), &mut bytes);
-    publisher.put(bytes).expect("put");
+    publisher.put(&bytes).expect("put");
     bus.advance_to(2 * MS);
     assert!(next_door_hears.try_recv().is_none());
     assert_eq!(next_door.stats().wrong_topic, 1);

@@ -58,7 +58,7 @@ struct LoopbackPublisher {
 }
 
 impl Publisher for LoopbackPublisher {
-    fn put(&self, payload: Vec<u8>) -> Result<(), TransportError> {
+    fn put(&self, payload: &[u8]) -> Result<(), TransportError> {
         let handler = self
             .subscription
             .lock()
@@ -70,7 +70,7 @@ impl Publisher for LoopbackPublisher {
                 .unwrap_or_default();
             handler(Delivery {
                 key: &self.key,
-                payload: &payload,
+                payload,
                 encoding: &self.encoding,
                 received_at,
             });

@@ -1189,7 +1189,7 @@ struct Discard;
 struct DiscardPublisher(String);
 
 impl coop::transport::Publisher for DiscardPublisher {
-    fn put(&self, payload: Vec<u8>) -> Result<(), coop::transport::TransportError> {
+    fn put(&self, payload: &[u8]) -> Result<(), coop::transport::TransportError> {
         std::hint::black_box(payload);
         Ok(())
     }

@@ -112,8 +112,9 @@ impl std::fmt::Debug for Declaration {
 /// key it publishes on again and again (its CAM key), so that each message costs only the
 /// put. Dropping it undeclares it.
 pub trait Publisher: Send + Sync {
-    /// Publishes `payload`.
-    fn put(&self, payload: Vec<u8>) -> Result<(), TransportError>;
+    /// Publishes `payload`. The bytes are borrowed: a backend copies what it sends, so a
+    /// caller may encode each message into the same buffer.
+    fn put(&self, payload: &[u8]) -> Result<(), TransportError>;
 
     /// The key it publishes on.
     fn key(&self) -> &str;
@@ -134,7 +135,7 @@ pub trait Transport: Send + Sync {
     fn publish(
         &self,
         key: &str,
-        payload: Vec<u8>,
+        payload: &[u8],
         encoding: &str,
         qos: QosClass,
     ) -> Result<(), TransportError> {

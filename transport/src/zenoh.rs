@@ -479,9 +479,9 @@ struct ZenohPublisher {
 }
 
 impl crate::Publisher for ZenohPublisher {
-    fn put(&self, payload: Vec<u8>) -> Result<(), TransportError> {
+    fn put(&self, payload: &[u8]) -> Result<(), TransportError> {
         self.publisher
-            .put(ZBytes::from(payload))
+            .put(zbytes_of(payload))
             .wait()
             .map_err(backend_error)
     }
@@ -489,6 +489,32 @@ impl crate::Publisher for ZenohPublisher {
     fn key(&self) -> &str {
         &self.key
     }
+}
+
+/// `bytes` as a Zenoh payload. Up to 64 bytes (every unsigned message of the typical
+/// shapes: 22 to 46 bytes in UPER, BENCHMARKS.md) are copied into an array of their length,
+/// which Zenoh keeps inside the allocation of its reference count, where a `Vec` is a
+/// second allocation: a `malloc` and a `free` a put fewer. An array's length is part of its
+/// type, hence a case for each length. A longer payload, a signed envelope say, goes in a
+/// `Vec`: its signature costs far more than an allocation.
+fn zbytes_of(bytes: &[u8]) -> ZBytes {
+    macro_rules! as_array_of_its_length {
+        ($($n:literal)*) => {
+            match bytes.len() {
+                $($n => {
+                    let mut array = [0; $n];
+                    array.copy_from_slice(bytes); // of the same length: cannot panic
+                    ZBytes::from(array)
+                })*
+                _ => ZBytes::from(bytes.to_vec()),
+            }
+        };
+    }
+    as_array_of_its_length!(
+        1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32
+        33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 57 58 59 60
+        61 62 63 64
+    )
 }
 
 impl ZenohTransport {
@@ -606,6 +632,19 @@ fn key_expr_error(key_expr: &str, error: impl std::fmt::Display) -> TransportErr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_payload_of_any_length_travels_whole() {
+        // Each length up to 64 has its own case, and the ones after go in a `Vec`.
+        for len in 0..=70 {
+            let bytes: Vec<u8> = (0..len).map(|i| (i * 7 + 3) as u8).collect();
+            assert_eq!(
+                zbytes_of(&bytes).to_bytes(),
+                bytes.as_slice(),
+                "{len} bytes"
+            );
+        }
+    }
 
     fn get(config: &zenoh::Config, key: &str) -> String {
         config.get_json(key).expect(key)

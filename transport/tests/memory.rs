@@ -33,7 +33,7 @@ fn record(transport: &MemoryTransport, key_expr: &str) -> (Trace, Declaration) {
 
 fn publish_numbered(transport: &MemoryTransport, key: &str, n: u32) {
     transport
-        .publish(key, n.to_be_bytes().to_vec(), "test", QosClass::Awareness)
+        .publish(key, &n.to_be_bytes(), "test", QosClass::Awareness)
         .expect("publish");
 }
 
@@ -306,10 +306,7 @@ fn subscriptions_get_only_what_their_expression_includes_and_end_when_dropped() 
     bus.advance_to(2 * MS);
     assert_eq!(cams.lock().expect("cams").len(), 1);
 
-    assert!(
-        a.publish("coop/*", vec![], "t", QosClass::Awareness)
-            .is_err()
-    );
+    assert!(a.publish("coop/*", &[], "t", QosClass::Awareness).is_err());
     assert!(a.subscribe("a//b", Arc::new(|_: Delivery<'_>| {})).is_err());
 }
 
@@ -323,7 +320,7 @@ fn handlers_may_publish_and_replies_leave_at_the_delivery_time() {
         .subscribe(
             "ping",
             Arc::new(move |d: Delivery<'_>| {
-                echo.publish("pong", d.payload.to_vec(), "t", QosClass::Negotiation)
+                echo.publish("pong", d.payload, "t", QosClass::Negotiation)
                     .expect("reply");
             }),
         )

@@ -532,7 +532,7 @@ struct MemoryPublisher {
 }
 
 impl Publisher for MemoryPublisher {
-    fn put(&self, payload: Vec<u8>) -> Result<(), TransportError> {
+    fn put(&self, payload: &[u8]) -> Result<(), TransportError> {
         send(
             self.bus.shared(),
             self.from,
@@ -553,7 +553,7 @@ fn send(
     shared: &Arc<Shared>,
     from: EndpointId,
     key: &Arc<str>,
-    payload: Vec<u8>,
+    payload: &[u8],
     encoding: &Arc<str>,
 ) -> Result<(), TransportError> {
     let mut state = lock(shared);
