@@ -264,6 +264,32 @@ impl Measured {
     }
 }
 
+/// How raw Zenoh's loop hands each payload to `put`.
+#[derive(Debug, Clone, Copy)]
+enum RawPut<'a> {
+    /// A copy of a `Vec`, as an application's serializer hands over its bytes: the buffer
+    /// and Zenoh's reference count, two allocations a put.
+    Vec,
+    /// The same, on a publisher that names this encoding.
+    Named(&'a str),
+    /// An array of the typical CAM's length, which Zenoh keeps in its count's allocation:
+    /// one allocation a put, as coop's transport puts a CAM.
+    Array,
+}
+
+impl RawPut<'_> {
+    fn label(self) -> &'static str {
+        match self {
+            Self::Vec => "vec",
+            Self::Named(_) => "named",
+            Self::Array => "array",
+        }
+    }
+}
+
+/// The length of the typical CAM in UPER, which [`RawPut::Array`] puts.
+const TYPICAL_CAM_BYTES: usize = 22;
+
 /// Raw Zenoh: messages per second from put to a counting callback.
 async fn raw_throughput(
     a: &zenoh::Session,
@@ -271,12 +297,12 @@ async fn raw_throughput(
     size: usize,
     n: u64,
     round: usize,
-    encoding: Option<&str>,
+    put: RawPut<'_>,
     subscribed: Subscribed,
 ) -> Result<Measured, Error> {
     // A key of its own per round: a publisher could otherwise match the subscriber of the
     // round before, whose undeclaration is still on its way, and start too early.
-    let prefix = format!("bench/raw/{round}/{}/{subscribed:?}", encoding.is_some());
+    let prefix = format!("bench/raw/{round}/{}/{subscribed:?}", put.label());
     let key = format!("{prefix}/cam");
     let key_expr = match subscribed {
         Subscribed::Exact => key.clone(),
@@ -290,17 +316,30 @@ async fn raw_throughput(
     let publisher = a
         .declare_publisher(key)
         .congestion_control(CongestionControl::Block);
-    let publisher = match encoding {
-        Some(encoding) => publisher.encoding(zenoh::bytes::Encoding::from(encoding)),
-        None => publisher,
+    let publisher = match put {
+        RawPut::Named(encoding) => publisher.encoding(zenoh::bytes::Encoding::from(encoding)),
+        RawPut::Vec | RawPut::Array => publisher,
     }
     .await?;
     wait_matching(&publisher).await?;
     let payload = vec![0x5a_u8; size];
+    let array = match put {
+        RawPut::Array => Some(<[u8; TYPICAL_CAM_BYTES]>::try_from(payload.as_slice())?),
+        RawPut::Vec | RawPut::Named(_) => None,
+    };
     let cpu = Snapshot::now()?;
     let started = Instant::now();
-    for _ in 0..n {
-        publisher.put(payload.clone()).wait()?;
+    match array {
+        Some(array) => {
+            for _ in 0..n {
+                publisher.put(array).wait()?;
+            }
+        }
+        None => {
+            for _ in 0..n {
+                publisher.put(payload.clone()).wait()?;
+            }
+        }
     }
     count.wait("raw").await?;
     Measured::of(n, started, &cpu)
@@ -815,7 +854,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let mut raw_by_round = Vec::new();
     let (mut raw_cpu, mut typed_cpu) = (Vec::new(), Vec::new());
     let mut during_pairs = Shares::default();
-    let mut raw_encoded = Vec::new();
+    let (mut raw_encoded, mut raw_array) = (Vec::new(), Vec::new());
     // The two halves of the typed path, each against raw Zenoh on the other side.
     let (mut sending_half, mut receiving_half) = (Vec::new(), Vec::new());
     let (mut raw_wildcard, mut raw_declared, mut typed_site) = (Vec::new(), Vec::new(), Vec::new());
@@ -833,7 +872,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         for pair in 0..AIM_PAIRS {
             let (key, typed_id) = (round * AIM_PAIRS + pair, id + 5 + pair as u32);
             let typed_sender = sender(typed_id).await?;
-            let raw_run = || raw_throughput(&a, &b, cam_size, n, key, None, Subscribed::Exact);
+            let raw_run =
+                || raw_throughput(&a, &b, cam_size, n, key, RawPut::Vec, Subscribed::Exact);
             let typed_run =
                 || typed_throughput(&typed_sender, &receiver, n, false, exact(typed_id));
             // Either order, by turns, so that neither always runs second, on a machine the
@@ -861,11 +901,16 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
                 cam_size,
                 n,
                 round,
-                Some(content_type),
+                RawPut::Named(content_type),
                 Subscribed::Exact,
             )
             .await?
             .rate,
+        );
+        raw_array.push(
+            raw_throughput(&a, &b, cam_size, n, round, RawPut::Array, Subscribed::Exact)
+                .await?
+                .rate,
         );
         sending_half.push(publish_to_raw(&sender(id + 3).await?, &b, n).await?);
         receiving_half.push(raw_to_callback(&a, &receiver, id + 4, n).await?);
@@ -877,7 +922,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         );
         drop(queued_sender);
         let wildcard =
-            |subscribed| raw_throughput(&a, &b, cam_size, n / 4, round, None, subscribed);
+            |subscribed| raw_throughput(&a, &b, cam_size, n / 4, round, RawPut::Vec, subscribed);
         raw_wildcard.push(wildcard(Subscribed::Wildcard).await?.rate);
         raw_declared.push(wildcard(Subscribed::WildcardKeyDeclared).await?.rate);
         let site_sender = sender(id + 2).await?;
@@ -898,11 +943,23 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     };
     let typed_ratio = paired(&typed, &raw);
     let typed_pooled = pooled(&typed, &raw);
+    // coop puts a CAM as an array (one allocation, where the raw loop's `Vec` makes two):
+    // its ratio to raw Zenoh putting the same way, round by round.
+    let typed_by_round: Vec<f64> = typed
+        .chunks(AIM_PAIRS)
+        .map(|pairs| median(pairs.to_vec()))
+        .collect();
+    let (to_array, to_array_low, to_array_high) = paired(&typed_by_round, &raw_array);
     let rows = [
         (
             "the same, naming its encoding",
             median(raw_encoded.clone()),
             paired(&raw_encoded, &raw_by_round),
+        ),
+        (
+            "the same, an array of its length",
+            median(raw_array.clone()),
+            paired(&raw_array, &raw_by_round),
         ),
         (
             "coop publish → on::<Cam>",
@@ -952,6 +1009,11 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
                 out,
                 "\n  {:<42} {:>10}   ratio {typed_pooled:.2}×",
                 "  the pairs' time together", ""
+            );
+            let _ = write!(
+                out,
+                "\n  {:<42} {:>10}   ratio {to_array:.2}× ({to_array_low:.2}–{to_array_high:.2})",
+                "  to raw zenoh's put of an array", ""
             );
         }
         let _ = writeln!(out);
@@ -1242,7 +1304,7 @@ impl coop::transport::Transport for Discard {
 }
 
 /// What coop adds on the sending thread, each part timed alone on the CAMs that
-/// `publish_cams` sends, next to the copy of a payload that raw Zenoh's loop makes too.
+/// `publish_cams` sends, next to the copy into a new `Vec` that raw Zenoh's loop makes.
 async fn send_breakdown() -> Result<String, Error> {
     use std::hint::black_box;
     let station = Station::builder("bench", StationId(100))
@@ -1263,10 +1325,12 @@ async fn send_breakdown() -> Result<String, Error> {
     let mut topic = || {
         black_box(coop::keys::Topic::of(black_box(in_turn())));
     };
+    // Station::publish encodes into a buffer its thread keeps, which the transport copies.
+    let mut kept = Vec::with_capacity(64);
     let mut encode = || {
-        let mut out = Vec::with_capacity(64);
-        Uper.encode_into(black_box(in_turn()), &mut out);
-        black_box(out);
+        kept.clear();
+        Uper.encode_into(black_box(in_turn()), &mut kept);
+        black_box(&kept);
     };
     let mut publish = || {
         let _ = black_box(station.publish(black_box(in_turn())));
@@ -1280,9 +1344,9 @@ async fn send_breakdown() -> Result<String, Error> {
     );
     let mut out = String::new();
     for (name, ns) in [
-        "the payload copied (raw zenoh's loop does this too)",
+        "the payload copied into a new Vec (raw zenoh's loop does; coop's does not)",
         "topic of the message",
-        "UPER encode into a new buffer",
+        "UPER encode into a kept buffer",
         "all of Station::publish on a transport that drops the bytes",
     ]
     .iter()
@@ -1384,8 +1448,17 @@ async fn links(sizes: Sizes) -> Result<String, Error> {
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for round in 0..rounds {
         let key_round = 1000 + round;
-        let exact =
-            |a, b| raw_throughput(a, b, cam_size, n_links, key_round, None, Subscribed::Exact);
+        let exact = |a, b| {
+            raw_throughput(
+                a,
+                b,
+                cam_size,
+                n_links,
+                key_round,
+                RawPut::Vec,
+                Subscribed::Exact,
+            )
+        };
         tcp.push(exact(&a, &b).await?.rate);
         quic.push(exact(&qa, &qb).await?.rate);
         let per_round = sizes.round_trips / rounds;
