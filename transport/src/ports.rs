@@ -10,6 +10,7 @@
 use std::io;
 use std::net::{Ipv4Addr, TcpListener, UdpSocket};
 use std::ops::Range;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU32, Ordering};
 
 /// The lowest port handed out.
@@ -48,13 +49,19 @@ pub fn free_loopback_port() -> io::Result<u16> {
 
 /// The ports [`free_loopback_port`] hands out: from 20 000 up to the first of the range
 /// the kernel picks ports from (Linux: net.ipv4.ip_local_port_range; where that cannot be
-/// read, IANA's), if that leaves room.
+/// read, IANA's), if that leaves room. Read once a process: the live simulator takes a port
+/// for each of its stations.
 pub fn below_the_kernels_ports() -> Option<Range<u32>> {
-    let kernels_from = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
-        .ok()
-        .and_then(|range| range.split_whitespace().next()?.parse().ok())
-        .unwrap_or(IANA_EPHEMERAL);
-    (kernels_from > FIRST + 1_000).then_some(FIRST..kernels_from)
+    static RANGE: OnceLock<Option<Range<u32>>> = OnceLock::new();
+    RANGE
+        .get_or_init(|| {
+            let kernels_from = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+                .ok()
+                .and_then(|range| range.split_whitespace().next()?.parse().ok())
+                .unwrap_or(IANA_EPHEMERAL);
+            (kernels_from > FIRST + 1_000).then_some(FIRST..kernels_from)
+        })
+        .clone()
 }
 
 fn is_free(port: u16) -> bool {
