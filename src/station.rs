@@ -629,8 +629,9 @@ impl Station {
             }
         };
         // A publish from inside this one's put (a local subscriber's callback publishing in
-        // turn) finds the buffer taken and starts one of its own.
-        let mut encoded = ENCODED.take();
+        // turn) finds the buffer taken and starts one of its own, as does one from a
+        // destructor run after the thread's own.
+        let mut encoded = ENCODED.try_with(Cell::take).unwrap_or_default();
         encoded.clear();
         inner.codec.encode_into(message, &mut encoded);
         let put = match &inner.signer {
@@ -645,7 +646,8 @@ impl Station {
             }
         };
         if encoded.capacity() <= KEPT_ENCODING_CAPACITY {
-            ENCODED.set(encoded);
+            // Dropped instead where the thread's buffer is gone.
+            let _ = ENCODED.try_with(|kept| kept.set(encoded));
         }
         let size = put?;
         inner.counters.published.fetch_add(1, Ordering::Relaxed);
