@@ -204,7 +204,9 @@ impl StationStats {
 
 #[derive(Default)]
 struct Counters {
-    published: AtomicU64,
+    /// Bumped by the threads that publish, the rest by those that receive: on lines of its
+    /// own, or two cores would pass one line back and forth on every message.
+    published: OwnCacheLines<AtomicU64>,
     received: AtomicU64,
     own: AtomicU64,
     bad_key: AtomicU64,
@@ -214,6 +216,20 @@ struct Counters {
     overflowed: AtomicU64,
     unsigned: AtomicU64,
     unverified: AtomicU64,
+}
+
+/// A value alone on its cache lines. 128 bytes, not 64: x86's and Arm's big cores fetch
+/// lines in adjacent pairs, so neighbours 64 bytes apart still share.
+#[derive(Default)]
+#[repr(align(128))]
+struct OwnCacheLines<T>(T);
+
+impl<T> std::ops::Deref for OwnCacheLines<T> {
+    type Target = T;
+
+    fn deref(&self) -> &T {
+        &self.0
+    }
 }
 
 /// Adds one; returns whether this count deserves a log line (1, 2, 4, 8, ...).
@@ -1059,5 +1075,41 @@ impl std::hash::Hasher for TopicHasher {
 
     fn write_usize(&mut self, i: usize) {
         self.write_u64(i as u64);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    /// The 128-byte block of `Counters` that a field starts in.
+    fn block(offset: usize) -> usize {
+        offset / 128
+    }
+
+    #[test]
+    fn the_publishing_count_shares_no_cache_line_with_the_receiving_ones() {
+        assert_eq!(align_of::<Counters>(), 128);
+        let published = offset_of!(Counters, published);
+        assert_eq!(published % 128, 0);
+        assert!(size_of::<OwnCacheLines<AtomicU64>>() == 128);
+        let receiving = [
+            offset_of!(Counters, received),
+            offset_of!(Counters, own),
+            offset_of!(Counters, bad_key),
+            offset_of!(Counters, unknown_encoding),
+            offset_of!(Counters, undecodable),
+            offset_of!(Counters, wrong_topic),
+            offset_of!(Counters, overflowed),
+            offset_of!(Counters, unsigned),
+            offset_of!(Counters, unverified),
+        ];
+        for offset in receiving {
+            assert_ne!(block(offset), block(published), "at {offset}");
+            assert_ne!(block(offset + 7), block(published), "at {offset}");
+        }
+        // Nothing else lies in the blocks of an allocation aligned to them.
+        assert_eq!(size_of::<Counters>() % 128, 0);
     }
 }
