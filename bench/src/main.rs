@@ -2,6 +2,7 @@
 //! reference and the ratio, from one run, with the machine and the versions they were
 //! measured with (BENCHMARKS.md holds the tables it printed).
 
+mod both_ways;
 mod codecs;
 mod cpu;
 mod machine;

@@ -1045,6 +1045,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     let _ = write!(out, "{}", receive_breakdown(receiver.site())?);
     let _ = writeln!(out, "  What coop adds on the sending thread, timed alone:");
     let _ = write!(out, "{}", send_breakdown().await?);
+    let _ = write!(out, "{}", crate::both_ways::measure().await?);
     let _ = writeln!(
         out,
         "\nCAM throughput to a site-wide subscriber (a wildcard), {} messages (msg/s):",
@@ -1245,8 +1246,22 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
 }
 
 /// A transport that drops what it is given: `Station::publish` on it times coop's own work
-/// on the sending thread, without Zenoh's.
-struct Discard;
+/// on the sending thread, without Zenoh's. It keeps the handler of its last subscription,
+/// for a caller to hand samples to as a transport's reception thread would.
+#[derive(Default)]
+pub(crate) struct Discard {
+    subscribed: std::sync::Mutex<Option<coop::transport::Handler>>,
+}
+
+impl Discard {
+    /// The handler of the last subscription made on it.
+    pub(crate) fn handler(&self) -> Option<coop::transport::Handler> {
+        self.subscribed
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .clone()
+    }
+}
 
 struct DiscardPublisher(String);
 
@@ -1274,8 +1289,12 @@ impl coop::transport::Transport for Discard {
     fn subscribe(
         &self,
         _key_expr: &str,
-        _handler: coop::transport::Handler,
+        handler: coop::transport::Handler,
     ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
+        *self
+            .subscribed
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner()) = Some(handler);
         Ok(coop::transport::Declaration::new(()))
     }
 
@@ -1308,7 +1327,7 @@ impl coop::transport::Transport for Discard {
 async fn send_breakdown() -> Result<String, Error> {
     use std::hint::black_box;
     let station = Station::builder("bench", StationId(100))
-        .transport(Arc::new(Discard))
+        .transport(Arc::new(Discard::default()))
         .announce(false)
         .build()
         .await?;
