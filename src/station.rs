@@ -218,8 +218,8 @@ struct Counters {
     unverified: AtomicU64,
 }
 
-/// A value alone on its cache lines. 128 bytes, not 64: x86's and Arm's big cores fetch
-/// lines in adjacent pairs, so neighbours 64 bytes apart still share.
+/// A value alone on its cache lines. 128 bytes, not 64: Intel's cores fetch lines in
+/// adjacent pairs, and Apple's lines are 128 bytes long.
 #[derive(Default)]
 #[repr(align(128))]
 struct OwnCacheLines<T>(T);
