@@ -1093,7 +1093,7 @@ mod tests {
         assert_eq!(align_of::<Counters>(), 128);
         let published = offset_of!(Counters, published);
         assert_eq!(published % 128, 0);
-        assert!(size_of::<OwnCacheLines<AtomicU64>>() == 128);
+        assert_eq!(size_of::<OwnCacheLines<AtomicU64>>(), 128);
         let receiving = [
             offset_of!(Counters, received),
             offset_of!(Counters, own),

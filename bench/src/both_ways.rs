@@ -76,9 +76,9 @@ pub(crate) async fn measure() -> Result<String, Error> {
 
     let (mut alone, mut together) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
     for _ in 0..ROUNDS {
-        alone[0].push(on_a_thread(&publish));
-        alone[1].push(on_a_thread(&receive));
-        let (published, received) = at_once(&publish, &receive);
+        alone[0].push(on_a_thread(&publish)?);
+        alone[1].push(on_a_thread(&receive)?);
+        let (published, received) = at_once(&publish, &receive)?;
         together[0].push(published);
         together[1].push(received);
     }
@@ -104,12 +104,15 @@ pub(crate) async fn measure() -> Result<String, Error> {
 }
 
 /// `work`'s time per message on a thread of its own.
-fn on_a_thread(work: &(dyn Fn() + Sync)) -> f64 {
-    std::thread::scope(|scope| scope.spawn(|| per_message(work)).join()).unwrap_or(f64::NAN)
+fn on_a_thread(work: &(dyn Fn() + Sync)) -> Result<f64, Error> {
+    std::thread::scope(|scope| scope.spawn(|| per_message(work)).join())
+        .map_err(|_| PANICKED.into())
 }
 
+const PANICKED: &str = "a measuring thread panicked";
+
 /// The time per message of `a` and of `b`, started together on two threads.
-fn at_once(a: &(dyn Fn() + Sync), b: &(dyn Fn() + Sync)) -> (f64, f64) {
+fn at_once(a: &(dyn Fn() + Sync), b: &(dyn Fn() + Sync)) -> Result<(f64, f64), Error> {
     let start = Barrier::new(2);
     std::thread::scope(|scope| {
         let a = scope.spawn(|| {
@@ -120,7 +123,10 @@ fn at_once(a: &(dyn Fn() + Sync), b: &(dyn Fn() + Sync)) -> (f64, f64) {
             start.wait();
             per_message(b)
         });
-        (a.join().unwrap_or(f64::NAN), b.join().unwrap_or(f64::NAN))
+        match (a.join(), b.join()) {
+            (Ok(a), Ok(b)) => Ok((a, b)),
+            _ => Err(PANICKED.into()),
+        }
     })
 }
 

@@ -183,7 +183,7 @@ pub(crate) async fn wait_matching(publisher: &zenoh::pubsub::Publisher<'_>) -> R
 /// waiter that polled would take the receiving threads' processor time (two cores here)
 /// while they drain what the sender queued. On cache lines of its own, since the receiving
 /// thread bumps the count on every message: an allocation next to it that the sending
-/// thread writes as often (a station's count of what it published) would share them.
+/// thread writes as often would share them.
 #[repr(align(128))]
 pub(crate) struct Arrivals {
     count: AtomicU64,
