@@ -15,8 +15,9 @@
 //!   receiving session declared their key, which coop's transport does) and against the
 //!   raw exact key;
 //! - MCM → ACK_MCM round trip, back to back and at 10 Hz, against a raw ping/pong with the
-//!   same sizes and the same priority and express flag, one exchange of each in turn, and
-//!   the CPU time of all threads per exchange;
+//!   same sizes and the same priority and express flag (on exact keys, on coop's wildcards,
+//!   and on those wildcards with the keys declared as coop's transport declares them), one
+//!   exchange of each in turn, and the CPU time of all threads per exchange;
 //! - what mutual TLS costs a link: raw throughput and round trips over QUIC with mutual TLS
 //!   (one stream, as coop configures it) against the same over plain TCP.
 //!
@@ -555,6 +556,7 @@ enum Exchange {
         ping: Vec<u8>,
         pongs: mpsc::Receiver<()>,
         _subscribers: [zenoh::pubsub::Subscriber<()>; 2],
+        _declared: Vec<zenoh::key_expr::KeyExpr<'static>>,
     },
     /// coop: the robot publishes an MCM, the beacon's callback answers with an ACK_MCM,
     /// the robot's callback gets it, both decoded and checked.
@@ -571,25 +573,36 @@ enum Exchange {
 const WARM_UP: usize = 50;
 
 impl Exchange {
-    /// A raw ping/pong from `a` to `b` and back; with `wildcards`, each side subscribes
-    /// with a `*` where the key has a station, as coop's beacon and robot do
-    /// (`intersection/{i}/mcm/*`, `intersection/*/ack/{to}/*`). `round` keeps its keys
-    /// apart from those of earlier ones.
+    /// A raw ping/pong from `a` to `b` and back; subscribed with a wildcard, each side
+    /// puts a `*` where the key has a station, as coop's beacon and robot do
+    /// (`intersection/{i}/mcm/*`, `intersection/*/ack/{to}/*`), and with
+    /// [`Subscribed::WildcardKeyDeclared`] each receiving session declares the key it
+    /// receives, as coop's transport does. `round` keeps its keys apart from those of
+    /// earlier ones.
     async fn raw(
         a: &zenoh::Session,
         b: &zenoh::Session,
         sizes: (usize, usize),
         round: usize,
-        wildcards: bool,
+        subscribed: Subscribed,
     ) -> Result<Self, Error> {
         let qos = QosClass::Negotiation;
         let (ping, pong) = (
-            format!("bench/raw/{wildcards}/ping/{round}/1"),
-            format!("bench/raw/{wildcards}/pong/{round}/2"),
+            format!("bench/raw/{subscribed:?}/ping/{round}/1"),
+            format!("bench/raw/{subscribed:?}/pong/{round}/2"),
         );
-        let subscribed = |key: &str| match wildcards {
-            true => format!("{}/*", &key[..key.len() - 2]),
-            false => key.to_owned(),
+        let subscribed_to = |key: &str| match subscribed {
+            Subscribed::Wildcard | Subscribed::WildcardKeyDeclared => {
+                format!("{}/*", &key[..key.len() - 2])
+            }
+            Subscribed::Exact => key.to_owned(),
+        };
+        let declared = match subscribed {
+            Subscribed::WildcardKeyDeclared => vec![
+                b.declare_keyexpr(ping.clone()).await?,
+                a.declare_keyexpr(pong.clone()).await?,
+            ],
+            Subscribed::Exact | Subscribed::Wildcard => Vec::new(),
         };
         let ponger = b
             .declare_publisher(pong.clone())
@@ -598,7 +611,7 @@ impl Exchange {
             .await?;
         let pong_payload = vec![0xa5_u8; sizes.1];
         let echo = b
-            .declare_subscriber(subscribed(&ping))
+            .declare_subscriber(subscribed_to(&ping))
             .callback(move |sample| {
                 std::hint::black_box(sample.payload().to_bytes().len());
                 let _ = ponger.put(pong_payload.clone()).wait();
@@ -606,7 +619,7 @@ impl Exchange {
             .await?;
         let (sender, pongs) = mpsc::sync_channel(1);
         let pong_subscriber = a
-            .declare_subscriber(subscribed(&pong))
+            .declare_subscriber(subscribed_to(&pong))
             .callback(move |sample| {
                 std::hint::black_box(sample.payload().to_bytes().len());
                 let _ = sender.try_send(());
@@ -623,6 +636,7 @@ impl Exchange {
             ping: vec![0x3c_u8; sizes.0],
             pongs,
             _subscribers: [echo, pong_subscriber],
+            _declared: declared,
         };
         exchange.warm_up().await?;
         Ok(exchange)
@@ -1084,16 +1098,19 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
             Some(_) => (1, 110),
         };
         let mut ways = [
-            Exchange::raw(&a, &b, sizes_mcm, round, false).await?,
-            Exchange::raw(&a, &b, sizes_mcm, round, true).await?,
+            Exchange::raw(&a, &b, sizes_mcm, round, Subscribed::Exact).await?,
+            Exchange::raw(&a, &b, sizes_mcm, round, Subscribed::Wildcard).await?,
+            Exchange::raw(&a, &b, sizes_mcm, round, Subscribed::WildcardKeyDeclared).await?,
             Exchange::typed(&robot, &beacon, intersection).await?,
         ];
         let Turns { rtts, cpu } = by_turns(&mut ways, count, interval).await?;
-        let [raw, raw_wild, typed] = <[Rtts; 3]>::try_from(rtts).map_err(|_| "three ways")?;
+        let [raw, raw_wild, raw_declared, typed] =
+            <[Rtts; 4]>::try_from(rtts).map_err(|_| "four ways")?;
         let _ = writeln!(
             out,
-            "\nMCM ({} B) → ACK_MCM ({} B) round trip {label}, {} samples each (µs), the three by \
-             turns; the raw ping/pong on exact keys, and on keys subscribed with coop's wildcards:",
+            "\nMCM ({} B) → ACK_MCM ({} B) round trip {label}, {} samples each (µs), the four by \
+             turns; the raw ping/pong on exact keys, on keys subscribed with coop's wildcards,\n\
+             and on those wildcards with each session declaring the key it receives (as coop's transport does):",
             sizes_mcm.0,
             sizes_mcm.1,
             raw.0.len()
@@ -1102,11 +1119,13 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
             let ratio = typed.quantile(q) / raw.quantile(q);
             let _ = write!(
                 out,
-                "  {name}: raw {:>7.1}   raw, wildcards {:>7.1}   coop {:>7.1}   ratio {ratio:.2}× ({:.2}× the wildcard raw)",
+                "  {name}: raw {:>7.1}   wildcards {:>7.1}   declared {:>7.1}   coop {:>7.1}   ratio {ratio:.2}× \
+                 ({:.2}× the wildcards declared)",
                 raw.quantile(q),
                 raw_wild.quantile(q),
+                raw_declared.quantile(q),
                 typed.quantile(q),
-                typed.quantile(q) / raw_wild.quantile(q),
+                typed.quantile(q) / raw_declared.quantile(q),
             );
             if name == "p50" {
                 let _ = write!(
@@ -1140,7 +1159,8 @@ const CPU_BLOCKS: usize = 5;
 const CPU_SHARE: usize = 5;
 
 /// Two lines: the CPU time of all threads per exchange and their time waiting for a CPU,
-/// in µs, of the three ways of [`pubsub`]'s round trips (raw, raw with wildcards, coop):
+/// in µs, of the four ways of [`pubsub`]'s round trips (raw, raw with wildcards, the same
+/// with the keys declared, coop):
 /// the median over `usages` of each way, each of `exchanges` exchanges.
 fn cpu_lines(how: &str, usages: &[Vec<Usage>], exchanges: usize) -> String {
     let mut out = String::new();
@@ -1148,14 +1168,14 @@ fn cpu_lines(how: &str, usages: &[Vec<Usage>], exchanges: usize) -> String {
         ("CPU time", Usage::total_ns as fn(&Usage) -> u64),
         ("time waiting for a CPU", |usage: &Usage| usage.waited_ns),
     ] {
-        let [raw, raw_wild, typed] = [0, 1, 2].map(|way| {
+        let [raw, raw_wild, raw_declared, typed] = [0, 1, 2, 3].map(|way| {
             let per_exchange = |usage| ns(usage) as f64 / 1e3 / exchanges as f64;
             median(usages[way].iter().map(per_exchange).collect())
         });
         let _ = writeln!(
             out,
             "  {what} of all threads per exchange, {how} (µs): raw {raw:.1}   \
-             raw, wildcards {raw_wild:.1}   coop {typed:.1}   coop − raw {:+.1}",
+             wildcards {raw_wild:.1}   declared {raw_declared:.1}   coop {typed:.1}   coop − raw {:+.1}",
             typed - raw
         );
     }
@@ -1485,8 +1505,8 @@ async fn links(sizes: Sizes) -> Result<String, Error> {
         quic.push(exact(&qa, &qb).await?.rate);
         let per_round = sizes.round_trips / rounds;
         let mut ways = [
-            Exchange::raw(&a, &b, mcm_sizes, key_round, false).await?,
-            Exchange::raw(&qa, &qb, mcm_sizes, key_round, false).await?,
+            Exchange::raw(&a, &b, mcm_sizes, key_round, Subscribed::Exact).await?,
+            Exchange::raw(&qa, &qb, mcm_sizes, key_round, Subscribed::Exact).await?,
         ];
         let mut rtts = by_turns(&mut ways, per_round, None).await?.rtts.into_iter();
         tcp_rtt.extend(rtts.next().ok_or("tcp's round trips")?.0);
