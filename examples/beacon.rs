@@ -53,6 +53,8 @@ const WALKING_SPEED: f64 = 1.2;
 
 #[tokio::main]
 async fn main() -> Result<(), Error> {
+    // Before any session: without a subscriber Zenoh's spans cost (coop::logging).
+    coop::logging::try_init()?;
     let args = Args::parse();
     let id = StationId(args.id);
     let zenoh = ZenohConfig {

@@ -18,6 +18,8 @@ type Error = Box<dyn std::error::Error + Send + Sync>;
 
 #[tokio::main]
 async fn main() -> Result<(), Error> {
+    // Before any session: without a subscriber Zenoh's spans cost (coop::logging).
+    coop::logging::try_init()?;
     let mut args = std::env::args().skip(1);
     let site = args.next().unwrap_or_else(|| "default".to_owned());
     let seconds: f64 = args.next().map_or(Ok(10.0), |s| s.parse())?;

@@ -60,6 +60,8 @@ const TICK: Duration = Duration::from_millis(100);
 
 #[tokio::main]
 async fn main() -> Result<(), Error> {
+    // Before any session: without a subscriber Zenoh's spans cost (coop::logging).
+    coop::logging::try_init()?;
     let args = Args::parse();
     let id = StationId(args.id);
     let zenoh = ZenohConfig {

@@ -25,6 +25,8 @@ const BEACON: StationId = StationId(100);
 
 #[tokio::main]
 async fn main() -> Result<(), Error> {
+    // Before any session: without a subscriber Zenoh's spans cost (coop::logging).
+    coop::logging::try_init()?;
     let port = coop::transport::ports::free_loopback_port()?;
     let endpoint = vec![format!("tcp/127.0.0.1:{port}")];
     let beacon = Station::builder("example", BEACON)

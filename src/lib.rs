@@ -44,6 +44,7 @@
 pub use coop_core::message::{AckMcm, Cam, Cpm, Denm, Mcm, Message, MessageKind};
 pub use coop_core::{Bounded, RangeError, codes, ids, keys, nalgebra, position, units};
 
+pub mod logging;
 pub mod receive;
 #[cfg(feature = "zenoh")]
 pub mod ros2;

@@ -568,7 +568,9 @@ impl std::fmt::Debug for Station {
 }
 
 impl Station {
-    /// A builder for station `station_id` on site `site`.
+    /// A builder for station `station_id` on site `site`. On Zenoh, install a `tracing`
+    /// subscriber first ([`crate::logging::try_init`] or the application's own): without
+    /// one, Zenoh's spans cost every sample (see [`crate::logging`]).
     pub fn builder(site: &str, station_id: StationId) -> StationBuilder {
         let codec = CodecId::ALL
             .into_iter()

@@ -116,14 +116,9 @@ enum CliError {
 
 pub(crate) fn main() -> ExitCode {
     let cli = Cli::parse();
-    // Logs (RUST_LOG=info, debug, ...) go to stderr; stdout is the command's output.
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(io::stderr)
-        .init();
+    // Logs (RUST_LOG=info, debug, ...) go to stderr; stdout is the command's output. The
+    // process has no subscriber yet: this cannot find one.
+    let _ = coop::logging::try_init();
     let result = match &cli.command {
         Command::Demo => demo::run(io::stdout().lock()),
         Command::Encode(args) => convert::encode(args, io::stdin().lock(), io::stdout().lock()),

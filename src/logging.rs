@@ -1,0 +1,37 @@
+//! coop's logs on stderr, through `tracing`, filtered by `RUST_LOG` (`warn` when it is unset
+//! or unreadable): what the `coop` command installs, for an application to install the same.
+//!
+//! A process on Zenoh should install a `tracing` subscriber, this one or its own, before
+//! it opens a station, even one that logs nothing. Zenoh's links depend on `quinn`, which
+//! turns on `tracing`'s `log` feature; in a process where no subscriber was ever set, each
+//! span on Zenoh's path of a sample then goes through `log`'s fallback where it would be
+//! skipped. Through two sessions of one process that was 826 more instructions a CAM from
+//! put to callback, 18 % more (callgrind, 50 000 CAMs); `coop-bench pubsub` prints the
+//! throughput of raw Zenoh and of coop without a subscriber and with this one
+//! (BENCHMARKS.md).
+
+use tracing_subscriber::EnvFilter;
+
+/// What is logged when `RUST_LOG` says nothing (or nothing readable).
+pub const DEFAULT_FILTER: &str = "warn";
+
+/// Why [`try_init`] installed nothing.
+#[derive(Debug, thiserror::Error)]
+#[error("a tracing subscriber was already installed in this process; it stays")]
+pub struct AlreadyInstalled;
+
+/// Installs coop's subscriber as the process's global one: `RUST_LOG`'s filter (or
+/// [`DEFAULT_FILTER`]), formatted lines on stderr.
+///
+/// # Errors
+/// [`AlreadyInstalled`] where the process has a global subscriber already (a second
+/// call, or the application's own): that one keeps logging.
+pub fn try_init() -> Result<(), AlreadyInstalled> {
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_FILTER));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init()
+        .map_err(|_| AlreadyInstalled)
+}
