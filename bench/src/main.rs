@@ -5,6 +5,7 @@
 mod both_ways;
 mod codecs;
 mod cpu;
+mod logging;
 mod machine;
 mod pubsub;
 #[path = "../../codecs/tests/reference/rasn_messages.rs"]
@@ -59,6 +60,17 @@ fn parse(args: &[String]) -> Result<Asked<'_>, String> {
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if let [flag, kind, messages] = args.as_slice()
+        && flag == logging::CHILD_FLAG
+    {
+        return match logging::child(kind, messages) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(reason) => {
+                eprintln!("coop-bench {flag}: {reason}");
+                ExitCode::FAILURE
+            }
+        };
+    }
     let (chosen, quick) = match parse(&args) {
         Ok(Asked::Run { sections, quick }) => (sections, quick),
         Ok(Asked::Help) => {
@@ -101,9 +113,16 @@ fn main() -> ExitCode {
         if !chosen.is_empty() && !chosen.contains(&section) {
             continue;
         }
+        // The sections on Zenoh run logging as the `coop` command does (coop::logging);
+        // pubsub first measures, in child processes, what running without it costs.
+        if section != "codecs" {
+            let _ = coop::logging::try_init();
+        }
         let report = match section {
             "codecs" => codecs::run(rounds, round).map_err(|e| e.to_string()),
-            "pubsub" => pubsub::run(sizes).map_err(|e| e.to_string()),
+            "pubsub" => logging::run(sizes.messages, quick)
+                .and_then(|cost| Ok(cost + &pubsub::run(sizes)?))
+                .map_err(|e| e.to_string()),
             "wire" => wire::run().map_err(|e| e.to_string()),
             "signed" => pubsub::run_signed(sizes).map_err(|e| e.to_string()),
             "links" => pubsub::run_links(sizes).map_err(|e| e.to_string()),

@@ -160,7 +160,7 @@ pub(crate) fn loopback_peer(key: &str, port: u16) -> Result<zenoh::Config, Error
 }
 
 /// Two peers joined over TCP loopback.
-async fn session_pair() -> Result<(zenoh::Session, zenoh::Session), Error> {
+pub(crate) async fn session_pair() -> Result<(zenoh::Session, zenoh::Session), Error> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?
         .local_addr()?
         .port();
@@ -241,7 +241,7 @@ pub(crate) async fn counting_subscriber(
 
 /// How a raw subscriber subscribes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Subscribed {
+pub(crate) enum Subscribed {
     /// To the exact key.
     Exact,
     /// With a wildcard.
@@ -251,9 +251,9 @@ enum Subscribed {
 }
 
 /// A throughput, with the CPU time the process's threads spent on it.
-struct Measured {
+pub(crate) struct Measured {
     /// Messages per second.
-    rate: f64,
+    pub(crate) rate: f64,
     /// From the first message sent to the last one received.
     cpu: Usage,
 }
@@ -270,7 +270,7 @@ impl Measured {
 
 /// How raw Zenoh's loop hands each payload to `put`.
 #[derive(Debug, Clone, Copy)]
-enum RawPut<'a> {
+pub(crate) enum RawPut<'a> {
     /// A copy of a `Vec`, as an application's serializer hands over its bytes: the buffer
     /// and Zenoh's reference count, two allocations a put.
     Vec,
@@ -295,7 +295,7 @@ impl RawPut<'_> {
 const TYPICAL_CAM_BYTES: usize = 22;
 
 /// Raw Zenoh: messages per second from put to a counting callback.
-async fn raw_throughput(
+pub(crate) async fn raw_throughput(
     a: &zenoh::Session,
     b: &zenoh::Session,
     size: usize,
@@ -351,7 +351,7 @@ async fn raw_throughput(
 
 /// A station on an existing session; its queues hold a whole run, so that the queued
 /// reader measures speed, not the queue's size.
-async fn station(
+pub(crate) async fn station(
     session: &zenoh::Session,
     id: u32,
     queue: usize,
@@ -405,7 +405,7 @@ fn bench_security(id: u32, signs: bool, ids: std::ops::Range<u32>) -> Security {
 }
 
 /// Typed coop: CAMs per second from `publish` to a callback that gets them decoded.
-async fn typed_throughput(
+pub(crate) async fn typed_throughput(
     sender: &Station,
     receiver: &Station,
     n: u64,
@@ -792,7 +792,7 @@ async fn blocks_by_turns(
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Sizes {
     /// CAMs per throughput measurement.
-    messages: u64,
+    pub(crate) messages: u64,
     rounds: usize,
     /// Round trips of each way, back to back, and at 10 Hz.
     round_trips: usize,
