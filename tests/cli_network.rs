@@ -106,6 +106,28 @@ fn spy_prints_what_pub_publishes_in_every_codec() {
 }
 
 #[test]
+fn logs_to_a_pipe_are_plain_text() {
+    // Zenoh logs the session's id at info level; stderr is a pipe here, as a log file is.
+    let logged = coop()
+        .args(["pub", "mcm", "--json", MCM, "--wait", "0", "--no-multicast"])
+        .args(["--listen", &format!("tcp/127.0.0.1:{}", free_port())])
+        .env("RUST_LOG", "info")
+        .env_remove("NO_COLOR")
+        .output()
+        .expect("coop pub runs");
+    assert!(logged.status.success(), "{}", text(&logged.stderr));
+    let stderr = text(&logged.stderr);
+    assert!(
+        stderr.contains("INFO") && stderr.contains("Using ZID"),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains('\x1b'),
+        "ANSI escapes in a pipe: {stderr:?}"
+    );
+}
+
+#[test]
 fn spy_prints_one_line_per_message_with_a_summary() {
     let port = free_port();
     let spy = spawn_spy(port, &["--count", "1", "--timeout", "20"]);
