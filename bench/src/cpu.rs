@@ -85,6 +85,15 @@ impl Usage {
     pub(crate) fn total_ns(&self) -> u64 {
         self.by_kind.values().sum()
     }
+
+    /// Adds `other`'s times to these (another stretch of the same run).
+    pub(crate) fn add(&mut self, other: &Self) {
+        self.wall_ns += other.wall_ns;
+        for (kind, ns) in &other.by_kind {
+            *self.by_kind.entry(kind.clone()).or_insert(0) += ns;
+        }
+        self.waited_ns += other.waited_ns;
+    }
 }
 
 /// The whole machine's CPU time so far, from the first line of `/proc/stat`, so that a run

@@ -3,6 +3,7 @@
 //! measured with (BENCHMARKS.md holds the tables it printed).
 
 mod both_ways;
+mod chunks;
 mod codecs;
 mod cpu;
 mod logging;

@@ -2,7 +2,8 @@
 //! multicast off), printing each figure next to its reference and the ratio:
 //! - CAM throughput: `Station::publish` → `Station::on::<Cam>` callback (decoded, checked)
 //!   against `Publisher::put` → callback subscriber of bytes of the same size, both with
-//!   `CongestionControl::Block` so that nothing is dropped and every message counts;
+//!   `CongestionControl::Block` so that nothing is dropped and every message counts, the
+//!   two in short chunks by turns (crate::chunks);
 //! - each half of that path alone, raw Zenoh on the other side: `publish` → a raw callback,
 //!   and a raw `put` of coop's bytes → `on::<Cam>`, which shows where coop's cost lies;
 //! - the CPU time per message of each kind of thread, coop against raw Zenoh (both
@@ -188,7 +189,8 @@ pub(crate) async fn wait_matching(publisher: &zenoh::pubsub::Publisher<'_>) -> R
 #[repr(align(128))]
 pub(crate) struct Arrivals {
     count: AtomicU64,
-    target: u64,
+    /// The count to wake the waiter at; moved on by [`Arrivals::expect`] between chunks.
+    target: AtomicU64,
     all_in: tokio::sync::Notify,
 }
 
@@ -196,15 +198,22 @@ impl Arrivals {
     pub(crate) fn new(target: u64) -> Arc<Self> {
         Arc::new(Self {
             count: AtomicU64::new(0),
-            target,
+            target: AtomicU64::new(target),
             all_in: tokio::sync::Notify::new(),
         })
     }
 
     pub(crate) fn arrived(&self) {
-        if self.count.fetch_add(1, Ordering::AcqRel) + 1 == self.target {
+        if self.count.fetch_add(1, Ordering::AcqRel) + 1 == self.target.load(Ordering::Relaxed) {
             self.all_in.notify_one();
         }
+    }
+
+    /// Wakes the waiter at `more` arrivals after those so far, once all that was expected
+    /// before has arrived.
+    pub(crate) fn expect(&self, more: u64) {
+        let so_far = self.count.load(Ordering::Acquire);
+        self.target.store(so_far + more, Ordering::Relaxed);
     }
 
     pub(crate) async fn wait(&self, what: &str) -> Result<(), Error> {
@@ -214,7 +223,8 @@ impl Arrivals {
             .is_err()
         {
             let got = self.count.load(Ordering::Acquire);
-            return Err(format!("{what}: {got} of {} arrived", self.target).into());
+            let target = self.target.load(Ordering::Relaxed);
+            return Err(format!("{what}: {got} of {target} arrived").into());
         }
         Ok(())
     }
@@ -250,21 +260,17 @@ pub(crate) enum Subscribed {
     WildcardKeyDeclared,
 }
 
-/// A throughput, with the CPU time the process's threads spent on it.
+/// A throughput.
 pub(crate) struct Measured {
     /// Messages per second.
     pub(crate) rate: f64,
-    /// From the first message sent to the last one received.
-    cpu: Usage,
 }
 
 impl Measured {
-    fn of(n: u64, started: Instant, cpu_before: &Snapshot) -> Result<Self, Error> {
-        let rate = n as f64 / started.elapsed().as_secs_f64();
-        Ok(Self {
-            rate,
-            cpu: Snapshot::now()?.since(cpu_before),
-        })
+    fn of(n: u64, started: Instant) -> Self {
+        Self {
+            rate: n as f64 / started.elapsed().as_secs_f64(),
+        }
     }
 }
 
@@ -331,7 +337,6 @@ pub(crate) async fn raw_throughput(
         RawPut::Array => Some(<[u8; TYPICAL_CAM_BYTES]>::try_from(payload.as_slice())?),
         RawPut::Vec | RawPut::Named(_) => None,
     };
-    let cpu = Snapshot::now()?;
     let started = Instant::now();
     match array {
         Some(array) => {
@@ -346,7 +351,7 @@ pub(crate) async fn raw_throughput(
         }
     }
     count.wait("raw").await?;
-    Measured::of(n, started, &cpu)
+    Ok(Measured::of(n, started))
 }
 
 /// A station on an existing session; its queues hold a whole run, so that the queued
@@ -430,12 +435,12 @@ pub(crate) async fn typed_throughput(
         })?;
         (Some(listener), None)
     };
-    let (started, cpu) = publish_cams(sender, n).await?;
+    let started = publish_cams(sender, n).await?;
     count
         .wait(if queued { "queued" } else { "callback" })
         .await
         .map_err(|error| format!("{error}; the receiver: {:?}", receiver.stats()))?;
-    let measured = Measured::of(n, started, &cpu)?;
+    let measured = Measured::of(n, started);
     drop(listener);
     if let Some(reader) = reader {
         reader.abort();
@@ -475,16 +480,15 @@ async fn cams_matched(sender: &Station, matched: bool) -> Result<(), Error> {
 }
 
 /// Publishes `n` CAMs of `sender` back to back, once they have a subscriber; returns when
-/// the first went, and the threads' CPU time then.
-async fn publish_cams(sender: &Station, n: u64) -> Result<(Instant, Snapshot), Error> {
+/// the first went.
+async fn publish_cams(sender: &Station, n: u64) -> Result<Instant, Error> {
     cams_subscribed(sender).await?;
     let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
-    let cpu = Snapshot::now()?;
     let started = Instant::now();
     for i in 0..n {
         sender.publish(&messages[(i % 1024) as usize])?;
     }
-    Ok((started, cpu))
+    Ok(started)
 }
 
 /// The sending half alone: CAMs per second from `Station::publish` to a raw callback
@@ -492,7 +496,7 @@ async fn publish_cams(sender: &Station, n: u64) -> Result<(Instant, Snapshot), E
 async fn publish_to_raw(sender: &Station, b: &zenoh::Session, n: u64) -> Result<f64, Error> {
     let key = coop::keys::Topic::of(&cam(sender.id().0, 0)).key(sender.site());
     let (_subscriber, count) = counting_subscriber(b, key, n).await?;
-    let (started, _) = publish_cams(sender, n).await?;
+    let started = publish_cams(sender, n).await?;
     count.wait("coop publish → raw").await?;
     Ok(n as f64 / started.elapsed().as_secs_f64())
 }
@@ -883,29 +887,25 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         let sender = |id| station(&a, id, 1, true);
         let id = 100 + 10 * round as u32;
         let exact = |id| Scope::Station(StationId(id));
-        // The pair that the aim compares, several times a round: the machine's speed moves
-        // within a round, and more pairs make their median steadier.
+        // The pair that the aim compares, several times a round, each in chunks by turns
+        // (crate::chunks): the machine's speed moves within a round, and more pairs make
+        // their median steadier.
         let (machine_before, process_before) = (Machine::now()?, Snapshot::now()?);
         for pair in 0..AIM_PAIRS {
-            let (key, typed_id) = (round * AIM_PAIRS + pair, id + 5 + pair as u32);
-            let typed_sender = sender(typed_id).await?;
-            let raw_run =
-                || raw_throughput(&a, &b, cam_size, n, key, RawPut::Vec, Subscribed::Exact);
-            let typed_run =
-                || typed_throughput(&typed_sender, &receiver, n, false, exact(typed_id));
-            // Either order, by turns, so that neither always runs second, on a machine the
-            // other has warmed or left busy.
-            let (raw_measured, typed_measured) = if key % 2 == 0 {
-                let raw_measured = raw_run().await?;
-                (raw_measured, typed_run().await?)
-            } else {
-                let typed_measured = typed_run().await?;
-                (raw_run().await?, typed_measured)
-            };
-            raw.push(raw_measured.rate);
-            raw_cpu.push(raw_measured.cpu);
-            typed.push(typed_measured.rate);
-            typed_cpu.push(typed_measured.cpu);
+            let typed_sender = sender(id + 5 + pair as u32).await?;
+            let (raw_chunks, typed_chunks) = crate::chunks::pair(
+                (&a, &b),
+                (&typed_sender, &receiver),
+                cam_size,
+                n / AIM_TURNS as u64,
+                AIM_TURNS,
+                round * AIM_PAIRS + pair,
+            )
+            .await?;
+            raw.push(raw_chunks.rate());
+            raw_cpu.push(raw_chunks.cpu());
+            typed.push(typed_chunks.rate());
+            typed_cpu.push(typed_chunks.cpu());
         }
         let (busy, stolen) = Machine::now()?.since(&machine_before);
         let process = Snapshot::now()?.since(&process_before);
@@ -1004,7 +1004,9 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
         out,
         "\nCAM throughput, {cam_size} B UPER, {n} messages, {rounds} rounds (msg/s, the median; \
          the ratio to the raw figure of the same round, median and range;\n  \
-         coop publish → on::<Cam> {AIM_PAIRS} times a round, each next to a raw run of its own):"
+         coop publish → on::<Cam> {AIM_PAIRS} times a round, each next to a raw run of its own,\n  \
+         the two in {AIM_TURNS} chunks of {} messages each by turns):",
+        n / AIM_TURNS as u64
     );
     let _ = writeln!(
         out,
@@ -1408,6 +1410,10 @@ const THROUGHPUT_AIM: f64 = 0.9;
 const ROUND_TRIP_AIM: f64 = 1.1;
 /// How many times a round the throughput that the aim compares is measured, with raw Zenoh.
 const AIM_PAIRS: usize = 3;
+
+/// The chunks of each way in one of those pairs (crate::chunks): 50 000 CAMs each, some
+/// 30 ms, in a full run.
+const AIM_TURNS: usize = 10;
 
 /// The ratio of two sets of rates of runs of the same size, taken as one long run each:
 /// the time of all `to`'s runs over the time of all `of`'s. Where the median of the pairs'
