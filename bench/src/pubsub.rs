@@ -1271,15 +1271,17 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
 }
 
 /// A transport that drops what it is given: `Station::publish` on it times coop's own work
-/// on the sending thread, without Zenoh's. It keeps the handler of its last subscription,
-/// for a caller to hand samples to as a transport's reception thread would.
+/// on the sending thread, without Zenoh's. It keeps the handler of its last subscription
+/// to one key (no wildcard), for a caller to hand that key's samples to as a transport's
+/// reception thread would. (`on::<Cam>` of one station subscribes to its key and, with
+/// wildcards, to its CAMs under any tile; a sample on its key reaches only the first.)
 #[derive(Default)]
 pub(crate) struct Discard {
     subscribed: std::sync::Mutex<Option<coop::transport::Handler>>,
 }
 
 impl Discard {
-    /// The handler of the last subscription made on it.
+    /// The handler of the last subscription to one key made on it.
     pub(crate) fn handler(&self) -> Option<coop::transport::Handler> {
         self.subscribed
             .lock()
@@ -1313,13 +1315,15 @@ impl coop::transport::Transport for Discard {
 
     fn subscribe(
         &self,
-        _key_expr: &str,
+        key_expr: &str,
         handler: coop::transport::Handler,
     ) -> Result<coop::transport::Declaration, coop::transport::TransportError> {
-        *self
-            .subscribed
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner()) = Some(handler);
+        if !key_expr.contains('*') {
+            *self
+                .subscribed
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner()) = Some(handler);
+        }
         Ok(coop::transport::Declaration::new(()))
     }
 
