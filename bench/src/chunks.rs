@@ -4,10 +4,10 @@
 //!
 //! This machine's speed moves by more than coop's cost within a second. Chunks of tens of
 //! milliseconds by turns put a slow stretch on both ways alike, where a pair of long runs
-//! (one run of each way, one after the other) puts it on one. In three runs of 12 pairs of
-//! 500 000 CAMs a way, the pairs' ratios had a standard deviation of 0.04 to 0.08 in 10
-//! chunks of 50 000 or 20 of 25 000; in the one of those runs that also timed pairs of
-//! long runs, those had 0.25 (ratios from 0.61 to 1.45).
+//! (one run of each way, one after the other) puts it on one. The 27 pairs' ratios of a
+//! full run of `coop-bench pubsub` ranged from 0.61 to 1.31 in long runs; in chunks, in
+//! five full runs, from 0.78–0.96 at the narrowest to 0.69–1.11 at the widest
+//! (BENCHMARKS.md, 2026-12-22).
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
