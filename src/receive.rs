@@ -8,6 +8,7 @@ use coop_core::keys::{KeyError, Topic};
 use coop_core::message::Message;
 use coop_core::units::Timestamp;
 use coop_security::{SIGNED_CONTENT_TYPE, Verifier, VerifyError};
+use rustc_hash::FxHashMap;
 
 /// Why a received sample is not passed on.
 #[derive(Debug, thiserror::Error)]
@@ -77,38 +78,38 @@ pub fn parse_key(key: &str) -> Result<Topic, ReceiveError> {
     }
 }
 
-/// The topic of the key a subscription with wildcards last saw, kept for the next sample:
-/// a subscriber to one station's CAMs under whatever tile it is in sees the same key
-/// until the station changes tiles, and comparing it costs a fraction of parsing it.
-/// Shared by the threads that deliver to the subscription; one that finds it in use
-/// parses on its own rather than wait.
+/// The most keys a [`KeyCache`] holds before it starts over: a site-wide subscriber's
+/// CAM keys of a thousand robots, each under its station and under the tile it is in.
+pub const MAX_CACHED_KEYS: usize = 2048;
+
+/// The topics of the keys a subscription with wildcards has seen, kept for the next samples:
+/// a subscriber to the tiles round a robot hears the same few dozen stations in turn, and
+/// finding a key among them costs a fraction of parsing it. Keys are hashed with FxHash,
+/// not SipHash: they come from the site's own peers, and a peer that made keys collide on
+/// purpose would slow only its own samples' look-up. At [`MAX_CACHED_KEYS`] the cache is
+/// emptied and fills again (keys of tiles left behind go with it). Shared by the threads
+/// that deliver to the subscription; one that finds it in use parses on its own rather
+/// than wait.
 #[derive(Debug, Default)]
-pub struct KeyCache(std::sync::Mutex<Option<(String, Topic)>>);
+pub struct KeyCache(std::sync::Mutex<FxHashMap<Box<str>, Topic>>);
 
 impl KeyCache {
-    /// [`parse_key`], remembering the last key that parsed.
+    /// [`parse_key`], remembering the keys that parsed.
     ///
     /// # Errors
     /// Those of [`parse_key`]; a key that fails is not remembered.
     pub fn parse(&self, key: &str) -> Result<Topic, ReceiveError> {
-        let Ok(mut last) = self.0.try_lock() else {
+        let Ok(mut known) = self.0.try_lock() else {
             return parse_key(key);
         };
-        if let Some((seen, topic)) = &*last
-            && seen == key
-        {
+        if let Some(topic) = known.get(key) {
             return Ok(*topic);
         }
         let topic = parse_key(key)?;
-        // A subscription to a tile sees many keys: the text's room is kept for the next.
-        match &mut *last {
-            Some((seen, seen_topic)) => {
-                seen.clear();
-                seen.push_str(key);
-                *seen_topic = topic;
-            }
-            None => *last = Some((key.to_owned(), topic)),
+        if known.len() >= MAX_CACHED_KEYS {
+            known.clear();
         }
+        known.insert(Box::from(key), topic);
         Ok(topic)
     }
 }
@@ -268,6 +269,39 @@ mod tests {
             cache.parse("coop/v1/hall/alive/iav/7"),
             Err(ReceiveError::PresenceKey(_))
         ));
+    }
+
+    #[test]
+    fn the_key_cache_keeps_many_keys_and_starts_over_when_full() {
+        let site = Site::new("hall").unwrap();
+        let cache = KeyCache::default();
+        let keys = |n: u32| Topic::Cam {
+            station: StationId(n),
+        };
+        // Stations heard in turn, twice over the cache's room: each parses right, and the
+        // cache never holds more than its room.
+        for round in 0..2 {
+            for n in 0..(MAX_CACHED_KEYS as u32 + 10) {
+                let topic = keys(n);
+                assert_eq!(
+                    cache.parse(&topic.key(&site)).unwrap(),
+                    topic,
+                    "round {round}"
+                );
+                let held = cache.0.lock().unwrap().len();
+                assert!((1..=MAX_CACHED_KEYS).contains(&held), "{held} keys held");
+            }
+        }
+        // Once seen, a key is found without parsing: a key the cache holds under another
+        // topic (as nothing but the cache could make it) is given back as held.
+        let key = keys(3).key(&site);
+        cache.parse(&key).unwrap();
+        cache
+            .0
+            .lock()
+            .unwrap()
+            .insert(Box::from(key.as_str()), keys(4));
+        assert_eq!(cache.parse(&key).unwrap(), keys(4));
     }
 
     #[test]
