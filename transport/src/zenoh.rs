@@ -17,11 +17,11 @@
 //! that count every message.
 
 use std::borrow::Cow;
-use std::collections::HashSet;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex, OnceLock, Weak, mpsc};
 use std::time::Duration;
 
+use rustc_hash::FxHashSet;
 use zenoh::Wait;
 use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::pubsub::Publisher;
@@ -386,7 +386,9 @@ impl EncodingText {
 const MAX_DECLARED_KEYS: usize = 4096;
 
 /// Declares on a session each key that its wildcard subscriptions deliver: a subscription's
-/// callback tells it each sample's key with [`WildcardKeys::saw`].
+/// callback tells it each sample's key with [`WildcardKeys::saw`], which looks the key up
+/// among those asked for already, hashed with FxHash (a sample's look-up, on Zenoh's
+/// reception thread; the keys come from the site's own peers).
 ///
 /// Zenoh 1.10 hands a sample whose key the receiving session has not declared to its
 /// subscriptions by matching the key against every one of them, each time; once the key is
@@ -399,7 +401,7 @@ const MAX_DECLARED_KEYS: usize = 4096;
 /// are matched against the declared keys by Zenoh itself.
 pub struct WildcardKeys {
     session: zenoh::Session,
-    asked: Mutex<HashSet<Box<str>>>,
+    asked: Mutex<FxHashSet<Box<str>>>,
     queue: OnceLock<mpsc::Sender<Box<str>>>,
 }
 
