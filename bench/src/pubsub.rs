@@ -1061,7 +1061,7 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
          limits the rate has {:.0} ns for coop.\n  What coop adds on the receiving thread, timed alone:",
         per_message * (1.0 / THROUGHPUT_AIM - 1.0)
     );
-    let _ = write!(out, "{}", receive_breakdown(receiver.site())?);
+    let _ = write!(out, "{}", receive_breakdown(receiver.site(), &b)?);
     let _ = writeln!(out, "  What coop adds on the sending thread, timed alone:");
     let _ = write!(out, "{}", send_breakdown().await?);
     let _ = write!(out, "{}", crate::both_ways::measure().await?);
@@ -1189,7 +1189,9 @@ fn cpu_lines(how: &str, usages: &[Vec<Usage>], exchanges: usize) -> String {
 /// turn, which it does not hold), the encoding looked up, the bytes decoded, the whole of
 /// it with the checks that the message belongs on its key, and the receive time read from
 /// the clock (with the exact wall clock's time beside it).
-fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
+/// `session` is the receiving session, on which the keys timed are declared as a
+/// subscription with wildcards would declare them.
+fn receive_breakdown(site: &coop::keys::Site, session: &zenoh::Session) -> Result<String, Error> {
     use coop::codec::CodecId;
     use coop::receive::{decode_sample, parse_key};
     use std::hint::black_box;
@@ -1215,6 +1217,19 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
         next = (next + 1) % many.len();
         let _ = black_box(cache.parse(black_box(&many[next])));
     };
+    // A subscription with wildcards tells its session each sample's key, to be declared
+    // once; every later sample finds it among those asked for.
+    let declared = Arc::new(coop::transport::zenoh::WildcardKeys::new(session.clone()));
+    let watcher = declared.watcher();
+    for key in std::iter::once(&key).chain(&many) {
+        watcher.saw(key);
+    }
+    let mut key_asked = || watcher.saw(black_box(&key));
+    let mut asked_next = 0;
+    let mut keys_asked_in_turn = || {
+        asked_next = (asked_next + 1) % many.len();
+        watcher.saw(black_box(&many[asked_next]));
+    };
     let mut encoding = || {
         black_box(CodecId::from_content_type(black_box(content_type)));
     };
@@ -1239,6 +1254,8 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
             &mut key_parse,
             &mut key_cached,
             &mut keys_in_turn,
+            &mut key_asked,
+            &mut keys_asked_in_turn,
             &mut encoding,
             &mut decode,
             &mut whole,
@@ -1251,11 +1268,14 @@ fn receive_breakdown(site: &coop::keys::Site) -> Result<String, Error> {
     let in_turn = format!(
         "{KEYS_IN_TURN} stations' keys in turn through the same cache (a tile's subscriber)"
     );
+    let asked_in_turn = format!("{KEYS_IN_TURN} stations' keys in turn, found the same way");
     let mut out = String::new();
     for (name, ns) in [
         "key parsed",
         "the same key through the cache of a subscription with wildcards (one to a key parses it once)",
         &in_turn,
+        "the key found among those its session was asked to declare (WildcardKeys::saw)",
+        &asked_in_turn,
         "encoding looked up",
         "UPER decode",
         "all of coop::receive (key parsed, encoding, decode, the key checked against the message)",
