@@ -8,7 +8,6 @@ use coop_core::keys::{KeyError, Topic};
 use coop_core::message::Message;
 use coop_core::units::Timestamp;
 use coop_security::{SIGNED_CONTENT_TYPE, Verifier, VerifyError};
-use rustc_hash::FxHashMap;
 
 /// Why a received sample is not passed on.
 #[derive(Debug, thiserror::Error)]
@@ -84,14 +83,15 @@ pub const MAX_CACHED_KEYS: usize = 2048;
 
 /// The topics of the keys a subscription with wildcards has seen, kept for the next samples:
 /// a subscriber to the tiles round a robot hears the same few dozen stations in turn, and
-/// finding a key among them costs a fraction of parsing it. Keys are hashed with FxHash,
-/// not SipHash: they come from the site's own peers, and a peer that made keys collide on
-/// purpose would slow only its own samples' look-up. At [`MAX_CACHED_KEYS`] the cache is
+/// finding a key among them costs a fraction of parsing it. Keys are hashed with foldhash,
+/// not SipHash, for speed; it is seeded per table too, so that no list of keys collides in
+/// every process (it is no defence against a peer that times its own look-ups, and the
+/// cache's size bounds what colliding keys can cost). At [`MAX_CACHED_KEYS`] the cache is
 /// emptied and fills again (keys of tiles left behind go with it). Shared by the threads
 /// that deliver to the subscription; one that finds it in use parses on its own rather
 /// than wait.
 #[derive(Debug, Default)]
-pub struct KeyCache(std::sync::Mutex<FxHashMap<Box<str>, Topic>>);
+pub struct KeyCache(std::sync::Mutex<foldhash::HashMap<Box<str>, Topic>>);
 
 impl KeyCache {
     /// [`parse_key`], remembering the keys that parsed.

@@ -21,7 +21,6 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex, OnceLock, Weak, mpsc};
 use std::time::Duration;
 
-use rustc_hash::FxHashSet;
 use zenoh::Wait;
 use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::pubsub::Publisher;
@@ -387,8 +386,9 @@ const MAX_DECLARED_KEYS: usize = 4096;
 
 /// Declares on a session each key that its wildcard subscriptions deliver: a subscription's
 /// callback tells it each sample's key with [`WildcardKeys::saw`], which looks the key up
-/// among those asked for already, hashed with FxHash (a sample's look-up, on Zenoh's
-/// reception thread; the keys come from the site's own peers).
+/// among those asked for already: on Zenoh's reception thread, for every sample, so with
+/// foldhash rather than SipHash (seeded per table like SipHash, so that no list of keys
+/// collides in every process; no defence against a peer that times its own look-ups).
 ///
 /// Zenoh 1.10 hands a sample whose key the receiving session has not declared to its
 /// subscriptions by matching the key against every one of them, each time; once the key is
@@ -401,7 +401,7 @@ const MAX_DECLARED_KEYS: usize = 4096;
 /// are matched against the declared keys by Zenoh itself.
 pub struct WildcardKeys {
     session: zenoh::Session,
-    asked: Mutex<FxHashSet<Box<str>>>,
+    asked: Mutex<foldhash::HashSet<Box<str>>>,
     queue: OnceLock<mpsc::Sender<Box<str>>>,
 }
 
