@@ -13,14 +13,14 @@ use std::hint::black_box;
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
+use coop::Cam;
 use coop::codec::{Codec, CodecId, Uper};
 use coop::ids::StationId;
 use coop::keys::{Scope, Topic};
 use coop::station::{Listener, Station};
 use coop::transport::{Delivery, Handler};
-use coop::{Cam, Message};
 
-use crate::pubsub::{Discard, Error, cam};
+use crate::pubsub::{Discard, Error, InTurn, cam};
 use crate::timing::median;
 
 /// Messages each thread handles in one measurement.
@@ -43,16 +43,16 @@ pub(crate) async fn measure() -> Result<String, Error> {
     let heard = cam(HEARD.0, 0);
     let key = Topic::of(&heard).key(station.site());
     let payload = Uper.encode(&heard);
-    let own: Vec<Message> = (0..1024).map(|n| cam(OWN.0, n)).collect();
+    let own = InTurn::cams(OWN);
     let publish = || {
         for i in 0..MESSAGES {
-            let _ = black_box(station.publish(black_box(&own[(i % 1024) as usize])));
+            let _ = black_box(station.publish(black_box(own.nth(i))));
         }
     };
     let receive = || deliver(&handler, &key, &payload, MESSAGES);
     let receive_elsewhere = || deliver(&other_handler, &key, &payload, MESSAGES);
     // Each must succeed, or its time would be an error path's.
-    station.publish(&own[0])?;
+    station.publish(own.nth(0_u32))?;
     deliver(&handler, &key, &payload, 1);
     deliver(&other_handler, &key, &payload, 1);
     let (stats, other_stats) = (station.stats(), other.stats());

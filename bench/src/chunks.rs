@@ -12,15 +12,15 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use coop::ids::StationId;
+use coop::Cam;
 use coop::keys::Scope;
 use coop::station::Station;
-use coop::{Cam, Message};
 use zenoh::Wait;
-use zenoh::qos::CongestionControl;
 
 use crate::cpu::{Snapshot, Usage};
-use crate::pubsub::{Arrivals, Error, cam, cams_subscribed, counting_subscriber, wait_matching};
+use crate::pubsub::{
+    Arrivals, Error, InTurn, blocking_publisher, cams_subscribed, counting_subscriber,
+};
 
 /// One way's chunks together: their messages, their wall time and their CPU time.
 #[derive(Debug, Default)]
@@ -66,22 +66,17 @@ pub(crate) async fn pair(
 ) -> Result<(Chunked, Chunked), Error> {
     let key = format!("bench/chunks/{pair}/cam");
     let (_subscriber, raw_count) = counting_subscriber(b, key.clone(), chunk).await?;
-    let publisher = a
-        .declare_publisher(key)
-        .congestion_control(CongestionControl::Block)
-        .await?;
-    wait_matching(&publisher).await?;
+    let publisher = blocking_publisher(a, key, None).await?;
     let payload = vec![0x5a_u8; cam_size];
 
     let coop_count = Arrivals::new(chunk);
     let counter = Arc::clone(&coop_count);
-    let _listener =
-        receiver.on::<Cam, _>(Scope::Station(StationId(sender.id().0)), move |cam| {
-            std::hint::black_box(cam.message.generation_time);
-            counter.arrived();
-        })?;
+    let _listener = receiver.on::<Cam, _>(Scope::Station(sender.id()), move |cam| {
+        std::hint::black_box(cam.message.generation_time);
+        counter.arrived();
+    })?;
     cams_subscribed(sender).await?;
-    let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
+    let cams = InTurn::cams(sender.id());
 
     let (mut raw, mut coop) = (Chunked::default(), Chunked::default());
     for turn in 0..turns {
@@ -95,7 +90,7 @@ pub(crate) async fn pair(
                 raw_count.wait("raw chunk").await?;
             } else {
                 for i in 0..chunk {
-                    sender.publish(&messages[(i % 1024) as usize])?;
+                    sender.publish(cams.nth(i))?;
                 }
                 coop_count.wait("coop chunk").await?;
             }

@@ -69,6 +69,29 @@ pub(crate) fn cam(station: u32, n: u16) -> Message {
     })
 }
 
+/// Things a loop sends in turn, made before its clock starts: a station's CAMs, each with
+/// its own generation time, as a robot's loop publishes different messages.
+pub(crate) struct InTurn<T>(Vec<T>);
+
+impl InTurn<Message> {
+    /// 1024 CAMs of `station`.
+    pub(crate) fn cams(station: StationId) -> Self {
+        Self((0..1024).map(|n| cam(station.0, n)).collect())
+    }
+}
+
+impl<T> InTurn<T> {
+    /// The `i`-th thing sent, from the start again after the last.
+    pub(crate) fn nth(&self, i: impl Into<u64>) -> &T {
+        &self.0[(i.into() % self.0.len() as u64) as usize]
+    }
+
+    /// The same in turn, each made into something else (its bytes, say).
+    pub(crate) fn map<U>(&self, f: impl FnMut(&T) -> U) -> InTurn<U> {
+        InTurn(self.0.iter().map(f).collect())
+    }
+}
+
 fn maneuver(intersection: u16) -> ManeuverContainer {
     ManeuverContainer {
         id_intersection: IntersectionId(intersection),
@@ -168,6 +191,25 @@ pub(crate) async fn session_pair() -> Result<(zenoh::Session, zenoh::Session), E
     let a = zenoh::open(loopback_peer("listen/endpoints", port)?).await?;
     let b = zenoh::open(loopback_peer("connect/endpoints", port)?).await?;
     Ok((a, b))
+}
+
+/// A raw publisher of `key` on `session`, naming `encoding` if one is given, that blocks
+/// when Zenoh's queue is full (so that every message counts), once a subscriber matched.
+pub(crate) async fn blocking_publisher(
+    session: &zenoh::Session,
+    key: String,
+    encoding: Option<&str>,
+) -> Result<zenoh::pubsub::Publisher<'static>, Error> {
+    let publisher = session
+        .declare_publisher(key)
+        .congestion_control(CongestionControl::Block);
+    let publisher = match encoding {
+        Some(encoding) => publisher.encoding(zenoh::bytes::Encoding::from(encoding)),
+        None => publisher,
+    }
+    .await?;
+    wait_matching(&publisher).await?;
+    Ok(publisher)
 }
 
 pub(crate) async fn wait_matching(publisher: &zenoh::pubsub::Publisher<'_>) -> Result<(), Error> {
@@ -323,15 +365,11 @@ pub(crate) async fn raw_throughput(
         Subscribed::Exact | Subscribed::Wildcard => None,
     };
     let (_subscriber, count) = counting_subscriber(b, key_expr, n).await?;
-    let publisher = a
-        .declare_publisher(key)
-        .congestion_control(CongestionControl::Block);
-    let publisher = match put {
-        RawPut::Named(encoding) => publisher.encoding(zenoh::bytes::Encoding::from(encoding)),
-        RawPut::Vec | RawPut::Array => publisher,
-    }
-    .await?;
-    wait_matching(&publisher).await?;
+    let encoding = match put {
+        RawPut::Named(encoding) => Some(encoding),
+        RawPut::Vec | RawPut::Array => None,
+    };
+    let publisher = blocking_publisher(a, key, encoding).await?;
     let payload = vec![0x5a_u8; size];
     let array = match put {
         RawPut::Array => Some(<[u8; TYPICAL_CAM_BYTES]>::try_from(payload.as_slice())?),
@@ -483,10 +521,10 @@ async fn cams_matched(sender: &Station, matched: bool) -> Result<(), Error> {
 /// the first went.
 async fn publish_cams(sender: &Station, n: u64) -> Result<Instant, Error> {
     cams_subscribed(sender).await?;
-    let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
+    let cams = InTurn::cams(sender.id());
     let started = Instant::now();
     for i in 0..n {
-        sender.publish(&messages[(i % 1024) as usize])?;
+        sender.publish(cams.nth(i))?;
     }
     Ok(started)
 }
@@ -516,17 +554,11 @@ async fn raw_to_callback(
         counter.arrived();
     })?;
     let key = coop::keys::Topic::of(&cam(id, 0)).key(receiver.site());
-    let publisher = a
-        .declare_publisher(key)
-        .congestion_control(CongestionControl::Block)
-        .await?;
-    wait_matching(&publisher).await?;
-    let payloads: Vec<Vec<u8>> = (0..1024).map(|n| Uper.encode(&cam(id, n))).collect();
+    let publisher = blocking_publisher(a, key, None).await?;
+    let payloads = InTurn::cams(StationId(id)).map(|cam| Uper.encode(cam));
     let started = Instant::now();
     for i in 0..n {
-        publisher
-            .put(payloads[(i % 1024) as usize].clone())
-            .wait()?;
+        publisher.put(payloads.nth(i).clone()).wait()?;
     }
     count
         .wait("raw → on::<Cam>")
@@ -1380,12 +1412,12 @@ async fn send_breakdown() -> Result<String, Error> {
         .announce(false)
         .build()
         .await?;
-    let messages: Vec<Message> = (0..1024).map(|n| cam(100, n)).collect();
-    let raw_payload = vec![0x5a_u8; Uper.encode(&messages[0]).len()];
-    let next = std::cell::Cell::new(0);
+    let messages = InTurn::cams(StationId(100));
+    let raw_payload = vec![0x5a_u8; Uper.encode(messages.nth(0_u64)).len()];
+    let next = std::cell::Cell::new(0_u64);
     let in_turn = || {
-        next.set((next.get() + 1) % messages.len());
-        &messages[next.get()]
+        next.set(next.get() + 1);
+        messages.nth(next.get())
     };
     let mut copy = || {
         black_box(black_box(&raw_payload).clone());
@@ -1404,7 +1436,7 @@ async fn send_breakdown() -> Result<String, Error> {
         let _ = black_box(station.publish(black_box(in_turn())));
     };
     // Each must succeed, or its time would be an error path's.
-    station.publish(&messages[0])?;
+    station.publish(messages.nth(0_u64))?;
     let times = crate::timing::interleaved(
         &mut [&mut copy, &mut topic, &mut encode, &mut publish],
         9,

@@ -12,16 +12,16 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
+use coop::Cam;
 use coop::codec::{Codec, CodecId, Uper};
 use coop::ids::StationId;
 use coop::keys::Scope;
 use coop::station::Station;
 use coop::transport::zenoh::ZenohTransport;
-use coop::{Cam, Message};
 use std::fmt::Write as _;
 
 use crate::pubsub::{
-    Arrivals, Error, cam, cams_subscribed, counting_subscriber, loopback_peer, on_runtime,
+    Arrivals, Error, InTurn, cam, cams_subscribed, counting_subscriber, loopback_peer, on_runtime,
     wait_matching,
 };
 
@@ -135,12 +135,10 @@ async fn wire() -> Result<String, Error> {
         }
         .await?;
         wait_matching(&publisher).await?;
-        let payloads: Vec<Vec<u8>> = (0..1024).map(|n| Uper.encode(&cam(1, n))).collect();
+        let payloads = InTurn::cams(StationId(1)).map(|cam| Uper.encode(cam));
         let bytes = bytes_per_message(&relay, &arrivals, |n| {
             use zenoh::Wait;
-            publisher
-                .put(payloads[usize::from(n) % 1024].clone())
-                .wait()
+            publisher.put(payloads.nth(n).clone()).wait()
         });
         raw.push(bytes.await?);
     }
@@ -161,9 +159,9 @@ async fn wire() -> Result<String, Error> {
         counter.arrived();
     })?;
     cams_subscribed(&sender).await?;
-    let messages: Vec<Message> = (0..1024).map(|n| cam(sender.id().0, n)).collect();
+    let cams = InTurn::cams(sender.id());
     let typed = bytes_per_message(&relay, &arrivals, |n| {
-        sender.publish(&messages[usize::from(n) % 1024])?;
+        sender.publish(cams.nth(n))?;
         Ok(())
     })
     .await?;
