@@ -129,7 +129,8 @@ pub enum SampleKeys {
         /// Its topic.
         topic: Topic,
     },
-    /// A subscription with wildcards: each sample's key is parsed, the last one kept.
+    /// A subscription with wildcards: each sample's key is found in a [`KeyCache`], which
+    /// parses it the first time.
     Many(KeyCache),
 }
 
