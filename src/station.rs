@@ -852,8 +852,13 @@ impl Station {
         let counters = Arc::clone(&self.inner.counters);
         let station = self.inner.station_id;
         let hear_own = self.inner.hear_own;
+        // The delivery is lent, not moved: moved, it was copied whole from the transport's
+        // stack right after the transport wrote it field by field, a stall the CPU cannot
+        // forward on every sample (BENCHMARKS.md).
         let process = Arc::new(
-            move |delivery: Delivery<'_>, keys: &SampleKeys, verifier: Option<&Mutex<Verifier>>| {
+            move |delivery: &Delivery<'_>,
+                  keys: &SampleKeys,
+                  verifier: Option<&Mutex<Verifier>>| {
                 let topic = match keys.topic(delivery.key) {
                     Ok(topic) => topic,
                     Err(error) => return counters.refuse(station, delivery.key, &error),
@@ -870,7 +875,7 @@ impl Station {
                     }
                     return;
                 }
-                let decoded = match open_sample(topic, &delivery, verifier) {
+                let decoded = match open_sample(topic, delivery, verifier) {
                     Ok(decoded) => decoded,
                     Err(error) => return counters.refuse(station, delivery.key, &error),
                 };
@@ -908,7 +913,7 @@ impl Station {
                 let keys = SampleKeys::of_subscription(expr);
                 let process = Arc::clone(&process);
                 let handler: Handler = Arc::new(move |delivery: Delivery<'_>| {
-                    process(delivery, &keys, verifier.as_ref());
+                    process(&delivery, &keys, verifier.as_ref());
                 });
                 Ok(self.inner.transport.subscribe(expr, handler)?)
             })
