@@ -192,19 +192,23 @@ pub fn decode_with(
     let Some(codec) = codec_id.codec() else {
         return Err(ReceiveError::CodecNotBuilt(codec_id));
     };
-    let message = codec.decode_expecting(payload, kind)?;
+    let decoded = codec.decode_expecting(payload, kind);
     // The sender and the key's other fields (intersection, addressee, DENM sequence, tile)
     // must agree, or a subscriber to one intersection could be handed another's request.
     // One comparison of topics checks them all (every topic names its publisher); the
-    // sender is told apart only for the error.
-    let own_topic = Topic::of_tiled(&message, topic.tiling());
-    if own_topic != topic {
-        return Err(mismatch(topic, own_topic));
+    // sender is told apart only for the error. The message is checked where the decoder
+    // left it and moved once, after: moved first, it was read back whole right after the
+    // decoder's field-by-field writes, which the CPU cannot forward (BENCHMARKS.md).
+    if let Ok(message) = &decoded {
+        let own_topic = Topic::of_tiled(message, topic.tiling());
+        if own_topic != topic {
+            return Err(mismatch(topic, own_topic));
+        }
     }
     Ok(Decoded {
         topic,
         codec: codec_id,
-        message,
+        message: decoded?,
     })
 }
 
