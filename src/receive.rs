@@ -5,7 +5,7 @@
 use coop_codecs::{CodecId, DecodeError};
 use coop_core::ids::StationId;
 use coop_core::keys::{KeyError, Topic};
-use coop_core::message::Message;
+use coop_core::message::{Cam, Message, MessageKind};
 use coop_core::units::Timestamp;
 use coop_security::{SIGNED_CONTENT_TYPE, Verifier, VerifyError};
 
@@ -192,7 +192,10 @@ pub fn decode_with(
     let Some(codec) = codec_id.codec() else {
         return Err(ReceiveError::CodecNotBuilt(codec_id));
     };
-    let decoded = codec.decode_expecting(payload, kind);
+    let decoded = match typical_cam(codec_id, kind, payload) {
+        Some(cam) => Ok(Message::Cam(cam)),
+        None => codec.decode_expecting(payload, kind),
+    };
     // The sender and the key's other fields (intersection, addressee, DENM sequence, tile)
     // must agree, or a subscriber to one intersection could be handed another's request.
     // One comparison of topics checks them all (every topic names its publisher); the
@@ -210,6 +213,21 @@ pub fn decode_with(
         codec: codec_id,
         message: decoded?,
     })
+}
+
+/// The CAM of UPER `payload` on a CAM key, if it has the shape nearly every moving robot
+/// sends, decoded inline ([`Uper::decode_typical_cam`]); `None` leaves the sample to the
+/// codec, which reads any other shape or refuses it.
+///
+/// [`Uper::decode_typical_cam`]: coop_codecs::Uper::decode_typical_cam
+#[inline]
+#[cfg_attr(not(feature = "uper"), expect(unused_variables))]
+fn typical_cam(codec_id: CodecId, kind: MessageKind, payload: &[u8]) -> Option<Cam> {
+    #[cfg(feature = "uper")]
+    if (codec_id, kind) == (CodecId::Uper, MessageKind::Cam) {
+        return coop_codecs::Uper::decode_typical_cam(payload);
+    }
+    None
 }
 
 /// Why a message whose own topic is `of_message` does not belong on `in_key`'s key.
@@ -248,6 +266,67 @@ pub fn decode_signed(
 mod tests {
     use super::*;
     use coop_core::keys::Site;
+
+    #[cfg(feature = "uper")]
+    #[test]
+    fn a_cam_of_the_typical_shape_or_another_is_decoded_and_checked_alike() {
+        use coop_codecs::{Codec, Uper};
+        use coop_core::codes::StationType;
+        use coop_core::message::Motion;
+        use coop_core::position::Position;
+        use coop_core::units::{Acceleration, GenerationTime, Heading, Speed, YawRate};
+        let site = Site::new("hall").unwrap();
+        let typical = Cam {
+            station_id: StationId(7),
+            generation_time: GenerationTime(5),
+            station_type: StationType::Iav,
+            current_position: Position::from_metres(coop_core::nalgebra::Point2::new(1.5, -2.0))
+                .unwrap(),
+            motion: Some(Motion {
+                heading: Heading::from_radians(0.5).unwrap(),
+                speed: Speed::from_metres_per_second(1.0).unwrap(),
+                yaw_rate: YawRate::from_radians_per_second(0.0).unwrap(),
+                longitudinal_acceleration: Acceleration::from_metres_per_second_squared(0.1)
+                    .unwrap(),
+            }),
+        };
+        let still = Cam {
+            motion: None,
+            ..typical.clone()
+        };
+        let uper = CodecId::Uper.content_type();
+        let key = |topic: Topic| topic.key(&site);
+        for (cam, inline) in [(typical, true), (still, false)] {
+            let bytes = Uper.encode(&Message::Cam(cam.clone()));
+            assert_eq!(Uper::decode_typical_cam(&bytes).is_some(), inline);
+            let own = key(Topic::Cam {
+                station: StationId(7),
+            });
+            let decoded = decode_sample(&own, uper, &bytes).unwrap();
+            assert_eq!(decoded.message, Message::Cam(cam));
+            let of_8 = key(Topic::Cam {
+                station: StationId(8),
+            });
+            assert!(matches!(
+                decode_sample(&of_8, uper, &bytes),
+                Err(ReceiveError::WrongSender {
+                    in_key: StationId(8),
+                    in_message: StationId(7)
+                })
+            ));
+            let cpm_key = key(Topic::Cpm {
+                station: StationId(7),
+            });
+            assert!(matches!(
+                decode_sample(&cpm_key, uper, &bytes),
+                Err(ReceiveError::Decode(_))
+            ));
+            assert!(matches!(
+                decode_sample(&own, uper, &bytes[..bytes.len() - 1]),
+                Err(ReceiveError::Decode(_))
+            ));
+        }
+    }
 
     #[test]
     fn the_key_cache_gives_what_parsing_gives_and_forgets_nothing_wrong() {

@@ -15,7 +15,7 @@ mod denm;
 mod mcm;
 
 use coop_core::ids::StationId;
-use coop_core::message::{Message, MessageKind, PROTOCOL_VERSION};
+use coop_core::message::{Cam, Message, MessageKind, PROTOCOL_VERSION};
 
 use crate::codec::check_expected;
 use crate::{Codec, CodecId, DecodeError, DecodeErrorKind};
@@ -26,6 +26,44 @@ use bits::{BitReader, BitWriter, within};
 pub struct Uper;
 
 impl Uper {
+    /// The CAM in `bytes` if they hold one of the shape nearly every moving robot sends
+    /// (motion, no altitude, no extension), all of it valid; `None` for anything else,
+    /// which [`Codec::decode_message`] then reads, or refuses with the reason.
+    ///
+    /// [`Codec::decode_message`] tries this first too. Called directly, it is inlined where
+    /// the caller builds on the CAM, which then takes its fields from registers: behind
+    /// `dyn Codec` they are written field by field and read back whole at once, which the
+    /// CPU cannot forward from its store buffer (a stall a sample on a subscription's path;
+    /// BENCHMARKS.md).
+    ///
+    /// ```
+    /// use coop_codecs::{Codec, Uper};
+    /// # use coop_core::{codes::StationType, ids::StationId, message::{Cam, Message, Motion}, position::Position, units::*};
+    /// # let cam = Cam {
+    /// #     station_id: StationId(7),
+    /// #     generation_time: GenerationTime(1200),
+    /// #     station_type: StationType::Iav,
+    /// #     current_position: Position::from_metres(coop_core::nalgebra::Point2::new(12.5, -3.25)).unwrap(),
+    /// #     motion: Some(Motion {
+    /// #         heading: Heading::from_radians(1.2).unwrap(),
+    /// #         speed: Speed::from_metres_per_second(1.5).unwrap(),
+    /// #         yaw_rate: YawRate::from_radians_per_second(0.1).unwrap(),
+    /// #         longitudinal_acceleration: Acceleration::from_metres_per_second_squared(0.2).unwrap(),
+    /// #     }),
+    /// # };
+    /// let bytes = Uper.encode(&Message::Cam(cam.clone()));
+    /// assert_eq!(Uper::decode_typical_cam(&bytes), Some(cam.clone()));
+    /// // A CAM without its motion container is read by the general decoder.
+    /// let still = Message::Cam(Cam { motion: None, ..cam });
+    /// let bytes = Uper.encode(&still);
+    /// assert_eq!(Uper::decode_typical_cam(&bytes), None);
+    /// assert_eq!(Uper.decode(&bytes).unwrap(), still);
+    /// ```
+    #[inline]
+    pub fn decode_typical_cam(bytes: &[u8]) -> Option<Cam> {
+        cam::decode_typical(bytes)
+    }
+
     /// The kind of a UPER-encoded message, read from its header without decoding the rest.
     ///
     /// # Errors
