@@ -339,9 +339,6 @@ impl RawPut<'_> {
     }
 }
 
-/// The length of the typical CAM in UPER, which [`RawPut::Array`] puts.
-const TYPICAL_CAM_BYTES: usize = 22;
-
 /// Raw Zenoh: messages per second from put to a counting callback.
 pub(crate) async fn raw_throughput(
     a: &zenoh::Session,
@@ -372,7 +369,14 @@ pub(crate) async fn raw_throughput(
     let publisher = blocking_publisher(a, key, encoding).await?;
     let payload = vec![0x5a_u8; size];
     let array = match put {
-        RawPut::Array => Some(<[u8; TYPICAL_CAM_BYTES]>::try_from(payload.as_slice())?),
+        RawPut::Array => Some(
+            <[u8; Uper::TYPICAL_CAM_LEN]>::try_from(payload.as_slice()).map_err(|_| {
+                format!(
+                    "an array put holds the typical CAM's {} bytes, not {size}",
+                    Uper::TYPICAL_CAM_LEN
+                )
+            })?,
+        ),
         RawPut::Vec | RawPut::Named(_) => None,
     };
     let started = Instant::now();

@@ -90,7 +90,7 @@ const TYPICAL_BITS: u32 = 8 + 8 + bits_of::<StationId>() // ItsPduHeader
     + 1 + bits_of::<Heading>() + bits_of::<Speed>() + bits_of::<YawRate>() + bits_of::<Acceleration>();
 
 /// Its length in bytes (22).
-const TYPICAL_LEN: usize = TYPICAL_BITS.div_ceil(8) as usize;
+pub(super) const TYPICAL_LEN: usize = TYPICAL_BITS.div_ceil(8) as usize;
 const _: () = assert!(TYPICAL_LEN <= super::bits::FIXED_MAX_BYTES);
 
 /// Writes `cam` whole, header included, if it has the typical shape; returns whether it did.

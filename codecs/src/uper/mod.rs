@@ -26,6 +26,10 @@ use bits::{BitReader, BitWriter, within};
 pub struct Uper;
 
 impl Uper {
+    /// The length in bytes of a CAM of the typical shape (see
+    /// [`decode_typical_cam`](Self::decode_typical_cam)).
+    pub const TYPICAL_CAM_LEN: usize = cam::TYPICAL_LEN;
+
     /// The CAM in `bytes` if they hold one of the shape nearly every moving robot sends
     /// (motion, no altitude, no extension), all of it valid; `None` for anything else,
     /// which [`Codec::decode_message`] then reads, or refuses with the reason.
@@ -52,6 +56,7 @@ impl Uper {
     /// #     }),
     /// # };
     /// let bytes = Uper.encode(&Message::Cam(cam.clone()));
+    /// assert_eq!(bytes.len(), Uper::TYPICAL_CAM_LEN);
     /// assert_eq!(Uper::decode_typical_cam(&bytes), Some(cam.clone()));
     /// // A CAM without its motion container is read by the general decoder.
     /// let still = Message::Cam(Cam { motion: None, ..cam });
