@@ -11,49 +11,22 @@
 //! `--subscriber` installs coop's `tracing` subscriber first (`coop::logging`). N is
 //! 50 000 unless given.
 
+#[path = "../src/fixtures.rs"]
+mod fixtures;
+
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use coop::codes::StationType;
+use coop::Cam;
 use coop::ids::StationId;
 use coop::keys::{Scope, Topic};
-use coop::message::Motion;
-use coop::nalgebra::Point2;
-use coop::position::Position;
 use coop::station::Station;
 use coop::transport::zenoh::ZenohTransport;
-use coop::units::{Acceleration, GenerationTime, Heading, Speed, YawRate};
-use coop::{Cam, Message};
 
-type Error = Box<dyn std::error::Error + Send + Sync>;
+use fixtures::{Error, cam, session_pair};
 
 const SENDER: StationId = StationId(7);
-
-fn peer(key: &str, port: u16) -> Result<zenoh::Config, Error> {
-    let mut config = zenoh::Config::default();
-    config.insert_json5("mode", "\"peer\"")?;
-    config.insert_json5("scouting/multicast/enabled", "false")?;
-    config.insert_json5(key, &format!("[\"tcp/127.0.0.1:{port}\"]"))?;
-    Ok(config)
-}
-
-/// The sender's CAM of generation time `t`, moving: basic and high-frequency containers.
-fn cam(t: u16) -> Message {
-    Message::Cam(Cam {
-        station_id: SENDER,
-        generation_time: GenerationTime(t),
-        station_type: StationType::Iav,
-        current_position: Position::from_metres(Point2::new(12.5, -3.25)).expect("in range"),
-        motion: Some(Motion {
-            heading: Heading::from_radians(1.2).expect("in range"),
-            speed: Speed::from_metres_per_second(1.5).expect("in range"),
-            yaw_rate: YawRate::from_radians_per_second(0.1).expect("in range"),
-            longitudinal_acceleration: Acceleration::from_metres_per_second_squared(0.2)
-                .expect("in range"),
-        }),
-    })
-}
 
 async fn station(session: &zenoh::Session, id: StationId) -> Result<Station, Error> {
     let transport = ZenohTransport::from_session(session.clone(), true);
@@ -79,11 +52,7 @@ async fn main() -> Result<(), Error> {
             }
         }
     }
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
-    let a = zenoh::open(peer("listen/endpoints", port)?).await?;
-    let b = zenoh::open(peer("connect/endpoints", port)?).await?;
+    let (a, b) = session_pair().await?;
     let (sender, receiver) = (station(&a, SENDER).await?, station(&b, StationId(2)).await?);
     let arrived = Arc::new(AtomicU64::new(0));
     let counter = Arc::clone(&arrived);
@@ -95,7 +64,7 @@ async fn main() -> Result<(), Error> {
         std::hint::black_box(cam.message.generation_time);
         counter.fetch_add(1, Ordering::Relaxed);
     })?;
-    let cams: Vec<Message> = (0..1024).map(cam).collect();
+    let cams: Vec<_> = (0..1024).map(|t| cam(SENDER.0, t)).collect();
     let topic = Topic::of(&cams[0]);
     while !sender.has_subscribers(&topic)? {
         tokio::time::sleep(Duration::from_millis(5)).await;

@@ -20,7 +20,8 @@ use coop::keys::{Scope, Topic};
 use coop::station::{Listener, Station};
 use coop::transport::{Delivery, Handler};
 
-use crate::pubsub::{Discard, Error, InTurn, cam};
+use crate::fixtures::{Error, cam};
+use crate::pubsub::{Discard, InTurn};
 use crate::timing::median;
 
 /// Messages each thread handles in one measurement.

@@ -18,9 +18,8 @@ use coop::station::Station;
 use zenoh::Wait;
 
 use crate::cpu::{Snapshot, Usage};
-use crate::pubsub::{
-    Arrivals, Error, InTurn, blocking_publisher, cams_subscribed, counting_subscriber,
-};
+use crate::fixtures::Error;
+use crate::pubsub::{Arrivals, InTurn, blocking_publisher, cams_subscribed, counting_subscriber};
 
 /// One way's chunks together: their messages, their wall time and their CPU time.
 #[derive(Debug, Default)]
@@ -119,7 +118,8 @@ fn raw_then_coop(turn: usize, pair: usize) -> [bool; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pubsub::{session_pair, station};
+    use crate::fixtures::session_pair;
+    use crate::pubsub::station;
 
     #[test]
     fn each_way_opens_half_the_turns_and_pairs_start_with_either() {

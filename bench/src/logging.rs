@@ -9,9 +9,8 @@ use std::process::Command;
 
 use coop::keys::Scope;
 
-use crate::pubsub::{
-    Error, RawPut, Subscribed, on_runtime, raw_throughput, session_pair, station, typed_throughput,
-};
+use crate::fixtures::{Error, cam, session_pair};
+use crate::pubsub::{RawPut, Subscribed, on_runtime, raw_throughput, station, typed_throughput};
 use crate::timing::median;
 
 /// The flag that makes this command one of the child processes: `--logging-child
@@ -104,8 +103,7 @@ pub(crate) fn child(kind: &str, messages: &str) -> Result<(), Error> {
         let (a, b) = session_pair().await?;
         let receiver = station(&b, 2, 1, true).await?;
         let sender = station(&a, 7, 1, true).await?;
-        let cam_size =
-            coop::codec::Codec::encode(&coop::codec::Uper, &crate::pubsub::cam(7, 0)).len();
+        let cam_size = coop::codec::Codec::encode(&coop::codec::Uper, &cam(7, 0)).len();
         let mut rates = [0.0; 2];
         for run in 0..3 {
             let raw = raw_throughput(&a, &b, cam_size, n, run, RawPut::Vec, Subscribed::Exact);

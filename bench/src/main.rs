@@ -6,6 +6,7 @@ mod both_ways;
 mod chunks;
 mod codecs;
 mod cpu;
+mod fixtures;
 mod logging;
 mod machine;
 mod pubsub;

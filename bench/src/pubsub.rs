@@ -33,14 +33,14 @@ use coop::codec::{Codec, Uper};
 use coop::codes::{Direction, ManeuverPhase, StationType};
 use coop::ids::{EntryArm, IntersectionId, RequestId, StationId, TaskPriority, Urgency};
 use coop::keys::Scope;
-use coop::message::{Destinater, ManeuverContainer, Motion};
+use coop::message::{Destinater, ManeuverContainer};
 use coop::nalgebra::Point2;
 use coop::position::Position;
 use coop::security::{Freshness, Member, Roster, SigningKey};
 use coop::station::{Security, Station};
 use coop::transport::QosClass;
 use coop::transport::zenoh::{ZenohTransport, priority};
-use coop::units::{Acceleration, Eta, GenerationTime, Heading, Speed, YawRate};
+use coop::units::{Eta, GenerationTime};
 use coop::{AckMcm, Cam, Mcm, Message};
 
 use std::fmt::Write as _;
@@ -48,26 +48,9 @@ use std::fmt::Write as _;
 use zenoh::Wait;
 
 use crate::cpu::{Machine, Shares, Snapshot, Usage};
+use crate::fixtures::{Error, cam, session_pair};
 use crate::timing::median;
 use zenoh::qos::CongestionControl;
-
-pub(crate) type Error = Box<dyn std::error::Error + Send + Sync>;
-
-pub(crate) fn cam(station: u32, n: u16) -> Message {
-    Message::Cam(Cam {
-        station_id: StationId(station),
-        generation_time: GenerationTime(n),
-        station_type: StationType::Iav,
-        current_position: Position::from_metres(Point2::new(12.5, -3.25)).expect("position"),
-        motion: Some(Motion {
-            heading: Heading::from_radians(1.2).expect("heading"),
-            speed: Speed::from_metres_per_second(1.5).expect("speed"),
-            yaw_rate: YawRate::from_radians_per_second(0.1).expect("yaw rate"),
-            longitudinal_acceleration: Acceleration::from_metres_per_second_squared(0.2)
-                .expect("acceleration"),
-        }),
-    })
-}
 
 /// Things a loop sends in turn, made before its clock starts: a station's CAMs, each with
 /// its own generation time, as a robot's loop publishes different messages.
@@ -170,26 +153,6 @@ async fn mutual_tls_session_pair(
     }
     let b = sessions.pop().ok_or("two sessions")?;
     let a = sessions.pop().ok_or("two sessions")?;
-    Ok((a, b))
-}
-
-/// A peer with multicast scouting off, whose `key` (`listen/endpoints` or
-/// `connect/endpoints`) is TCP loopback on `port`.
-pub(crate) fn loopback_peer(key: &str, port: u16) -> Result<zenoh::Config, Error> {
-    let mut config = zenoh::Config::default();
-    config.insert_json5("mode", "\"peer\"")?;
-    config.insert_json5("scouting/multicast/enabled", "false")?;
-    config.insert_json5(key, &format!("[\"tcp/127.0.0.1:{port}\"]"))?;
-    Ok(config)
-}
-
-/// Two peers joined over TCP loopback.
-pub(crate) async fn session_pair() -> Result<(zenoh::Session, zenoh::Session), Error> {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port();
-    let a = zenoh::open(loopback_peer("listen/endpoints", port)?).await?;
-    let b = zenoh::open(loopback_peer("connect/endpoints", port)?).await?;
     Ok((a, b))
 }
 

@@ -20,9 +20,9 @@ use coop::station::Station;
 use coop::transport::zenoh::ZenohTransport;
 use std::fmt::Write as _;
 
+use crate::fixtures::{Error, cam, loopback_peer};
 use crate::pubsub::{
-    Arrivals, Error, InTurn, cam, cams_subscribed, counting_subscriber, loopback_peer, on_runtime,
-    wait_matching,
+    Arrivals, InTurn, cams_subscribed, counting_subscriber, on_runtime, wait_matching,
 };
 
 /// CAMs per figure.
