@@ -853,8 +853,9 @@ impl Station {
         let station = self.inner.station_id;
         let hear_own = self.inner.hear_own;
         // The delivery is lent, not moved: moved, it was copied whole from the transport's
-        // stack right after the transport wrote it field by field, a stall the CPU cannot
-        // forward on every sample (BENCHMARKS.md).
+        // stack right after the transport wrote it field by field, and the CPU cannot
+        // forward those writes to the copy's wider reads: a stall on every sample
+        // (BENCHMARKS.md).
         let process = Arc::new(
             move |delivery: &Delivery<'_>,
                   keys: &SampleKeys,
