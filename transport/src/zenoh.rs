@@ -26,6 +26,7 @@ use zenoh::bytes::{Encoding, ZBytes};
 use zenoh::pubsub::Publisher;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
+use zenoh_buffers::{ZBuf, ZSlice, ZSliceBuffer};
 
 use coop_core::keys::DEFAULT_CONTENT_TYPE;
 
@@ -478,12 +479,13 @@ impl KeyWatcher {
 struct ZenohPublisher {
     publisher: Publisher<'static>,
     key: String,
+    payload: PayloadSlot,
 }
 
 impl crate::Publisher for ZenohPublisher {
     fn put(&self, payload: &[u8]) -> Result<(), TransportError> {
         self.publisher
-            .put(zbytes_of(payload))
+            .put(self.payload.zbytes(payload))
             .wait()
             .map_err(backend_error)
     }
@@ -493,30 +495,58 @@ impl crate::Publisher for ZenohPublisher {
     }
 }
 
-/// `bytes` as a Zenoh payload. Up to 64 bytes (every unsigned message of the typical
-/// shapes: 22 to 46 bytes in UPER, BENCHMARKS.md) are copied into an array of their length,
-/// which Zenoh keeps inside the allocation of its reference count, where a `Vec` is a
-/// second allocation: a `malloc` and a `free` a put fewer. An array's length is part of its
-/// type, hence a case for each length. A longer payload, a signed envelope say, goes in a
-/// `Vec`: its signature costs far more than an allocation.
-fn zbytes_of(bytes: &[u8]) -> ZBytes {
-    macro_rules! as_array_of_its_length {
-        ($($n:literal)*) => {
-            match bytes.len() {
-                $($n => {
-                    let mut array = [0; $n];
-                    array.copy_from_slice(bytes); // of the same length: cannot panic
-                    ZBytes::from(array)
-                })*
-                _ => ZBytes::from(bytes.to_vec()),
-            }
-        };
+/// The longest payload whose buffer a publisher keeps between puts (see [`PayloadSlot`]):
+/// far above every message and signed envelope of the typical shapes (22 to 46 bytes
+/// unsigned, BENCHMARKS.md), so that a rare large one is not held for the publisher's life.
+const KEPT_PAYLOAD_MAX: usize = 4096;
+
+/// A publisher's payload buffer, lent to Zenoh for a put and written over for the next put
+/// once Zenoh has let it go. Zenoh 1.10 copies a put's payload into its batch before `put`
+/// returns, so on a LAN the buffer is back every time and a put allocates nothing; a `Vec`,
+/// or an array inside Zenoh's reference count, is a `malloc` and a `free` a put. Taking the
+/// buffer back brought coop's publishing loop from 17 to 34 ns a CAM above raw Zenoh's to
+/// 7 below (`coop-bench pubsub`, BENCHMARKS.md). A buffer Zenoh still
+/// holds (a subscriber of this session keeping the sample, a message waiting in
+/// fragments), or a slot another thread is using, leaves the payload to a new buffer: one
+/// that someone may read is never written.
+#[derive(Default)]
+struct PayloadSlot(Mutex<Arc<KeptPayload>>);
+
+/// The bytes of a put, in the form Zenoh takes for a payload's buffer.
+#[derive(Debug, Default)]
+struct KeptPayload(Vec<u8>);
+
+impl ZSliceBuffer for KeptPayload {
+    fn as_slice(&self) -> &[u8] {
+        &self.0
     }
-    as_array_of_its_length!(
-        1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21 22 23 24 25 26 27 28 29 30 31 32
-        33 34 35 36 37 38 39 40 41 42 43 44 45 46 47 48 49 50 51 52 53 54 55 56 57 58 59 60
-        61 62 63 64
-    )
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}
+
+impl PayloadSlot {
+    /// `bytes` as a Zenoh payload, in the kept buffer where it is free.
+    fn zbytes(&self, bytes: &[u8]) -> ZBytes {
+        if bytes.len() <= KEPT_PAYLOAD_MAX
+            && let Ok(mut kept) = self.0.try_lock()
+        {
+            match Arc::get_mut(&mut kept) {
+                Some(free) => {
+                    free.0.clear();
+                    free.0.extend_from_slice(bytes);
+                }
+                None => *kept = Arc::new(KeptPayload(bytes.to_vec())),
+            }
+            return ZBytes::from(ZBuf::from(ZSlice::from(Arc::clone(&kept))));
+        }
+        ZBytes::from(bytes.to_vec())
+    }
 }
 
 impl ZenohTransport {
@@ -548,6 +578,7 @@ impl Transport for ZenohTransport {
         Ok(Box::new(ZenohPublisher {
             publisher: self.declare(key, encoding, qos)?,
             key: key.to_owned(),
+            payload: PayloadSlot::default(),
         }))
     }
 
@@ -637,14 +668,71 @@ mod tests {
 
     #[test]
     fn a_payload_of_any_length_travels_whole() {
-        // Each length up to 64 has its own case, and the ones after go in a `Vec`.
-        for len in 0..=70 {
+        // Through one slot in turn: each put writes over the last one's buffer, longer or
+        // shorter, and one longer than those kept goes in a buffer of its own.
+        let slot = PayloadSlot::default();
+        for len in (0..=70).chain([KEPT_PAYLOAD_MAX, KEPT_PAYLOAD_MAX + 1, 3]) {
             let bytes: Vec<u8> = (0..len).map(|i| (i * 7 + 3) as u8).collect();
             assert_eq!(
-                zbytes_of(&bytes).to_bytes(),
+                slot.zbytes(&bytes).to_bytes(),
                 bytes.as_slice(),
                 "{len} bytes"
             );
+        }
+    }
+
+    /// Where the slot's buffer is now.
+    fn kept(slot: &PayloadSlot) -> *const KeptPayload {
+        Arc::as_ptr(&slot.0.lock().expect("slot"))
+    }
+
+    #[test]
+    fn a_kept_buffer_is_written_over_only_once_zenoh_has_let_it_go() {
+        let slot = PayloadSlot::default();
+        drop(slot.zbytes(b"first"));
+        let buffer = kept(&slot);
+        drop(slot.zbytes(b"second"));
+        assert_eq!(kept(&slot), buffer, "let go: taken back");
+        let held = slot.zbytes(b"third");
+        let next = slot.zbytes(b"fourth");
+        assert_ne!(kept(&slot), buffer, "held: a new buffer");
+        assert_eq!(held.to_bytes(), b"third".as_slice());
+        assert_eq!(next.to_bytes(), b"fourth".as_slice());
+        let large = slot.zbytes(&[9; KEPT_PAYLOAD_MAX + 1]);
+        assert_eq!(large.len(), KEPT_PAYLOAD_MAX + 1);
+        drop(next);
+        assert!(
+            Arc::get_mut(&mut slot.0.lock().expect("slot")).is_some(),
+            "a payload too long to keep leaves the kept buffer alone"
+        );
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn samples_a_subscriber_of_the_session_keeps_keep_their_own_bytes() {
+        // Zenoh hands a session's own subscribers the put's buffer itself: while they keep
+        // the samples, each next put must go in a buffer of its own.
+        let transport = ZenohTransport::open(&ZenohConfig::local_peer(&[], &[]))
+            .await
+            .expect("session");
+        let key = "coop/v1/test/payloads";
+        let kept = transport
+            .session
+            .declare_subscriber(key)
+            .await
+            .expect("subscriber");
+        let publisher = transport
+            .declare_publisher(key, DEFAULT_CONTENT_TYPE, QosClass::Alert)
+            .expect("publisher");
+        let payloads: Vec<Vec<u8>> = (0..5u8).map(|n| vec![n; 22]).collect();
+        for payload in &payloads {
+            publisher.put(payload).expect("put");
+        }
+        for payload in &payloads {
+            let sample = tokio::time::timeout(Duration::from_secs(5), kept.recv_async())
+                .await
+                .expect("in time")
+                .expect("sample");
+            assert_eq!(sample.payload().to_bytes(), payload.as_slice());
         }
     }
 
