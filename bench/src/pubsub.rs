@@ -288,7 +288,8 @@ pub(crate) enum RawPut<'a> {
     /// The same, on a publisher that names this encoding.
     Named(&'a str),
     /// An array of the typical CAM's length, which Zenoh keeps in its count's allocation:
-    /// one allocation a put, as coop's transport puts a CAM.
+    /// one allocation a put, the fewest for a new buffer each put (coop's transport puts
+    /// into a buffer Zenoh hands back: none).
     Array,
 }
 
@@ -959,8 +960,8 @@ async fn pubsub(sizes: Sizes) -> Result<String, Error> {
     };
     let typed_ratio = paired(&typed, &raw);
     let typed_pooled = pooled(&typed, &raw);
-    // coop puts a CAM as an array (one allocation, where the raw loop's `Vec` makes two):
-    // its ratio to raw Zenoh putting the same way, round by round.
+    // Raw Zenoh putting an array (one allocation, where the raw loop's `Vec` makes two):
+    // coop's ratio to it, round by round.
     let typed_by_round: Vec<f64> = typed
         .chunks(AIM_PAIRS)
         .map(|pairs| median(pairs.to_vec()))
