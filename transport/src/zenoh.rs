@@ -505,10 +505,10 @@ const KEPT_PAYLOAD_MAX: usize = 4096;
 /// returns, so on a LAN the buffer is back every time and a put allocates nothing; a `Vec`,
 /// or an array inside Zenoh's reference count, is a `malloc` and a `free` a put. Taking the
 /// buffer back brought coop's publishing loop from 17 to 34 ns a CAM above raw Zenoh's to
-/// 7 below (`coop-bench pubsub`, BENCHMARKS.md). A buffer Zenoh still
-/// holds (a subscriber of this session keeping the sample, a message waiting in
-/// fragments), or a slot another thread is using, leaves the payload to a new buffer: one
-/// that someone may read is never written.
+/// 7 below (`coop-bench pubsub`, BENCHMARKS.md). A buffer Zenoh still holds (a subscriber
+/// of this session keeping the sample, a message waiting in fragments), or a slot another
+/// thread is using, leaves the payload to a new buffer: one that someone may read is never
+/// written.
 #[derive(Default)]
 struct PayloadSlot(Mutex<Arc<KeptPayload>>);
 
@@ -705,6 +705,61 @@ mod tests {
             Arc::get_mut(&mut slot.0.lock().expect("slot")).is_some(),
             "a payload too long to keep leaves the kept buffer alone"
         );
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_put_to_a_peer_gives_its_buffer_back_for_the_next() {
+        // What the slot is for: Zenoh has copied a put's bytes into its batch by the time
+        // `put` returns, so every put to another peer goes in the same buffer.
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|listener| listener.local_addr())
+            .expect("port")
+            .port();
+        let endpoint = vec![format!("tcp/127.0.0.1:{port}")];
+        // Blocking when congested, or a put on a loaded machine may be dropped (a dropped
+        // put gives its buffer back too, but the count below would miss it).
+        let sender = ZenohTransport::open(&ZenohConfig {
+            block_when_congested: true,
+            ..ZenohConfig::local_peer(&endpoint, &[])
+        })
+        .await
+        .expect("sender");
+        let receiver = ZenohTransport::open(&ZenohConfig::local_peer(&[], &endpoint))
+            .await
+            .expect("receiver");
+        let key = "coop/v1/test/payloads";
+        let (heard, hear) = mpsc::channel();
+        let _subscription = receiver
+            .subscribe(
+                key,
+                Arc::new(move |delivery: Delivery<'_>| {
+                    let _ = heard.send(delivery.payload.to_vec());
+                }),
+            )
+            .expect("subscribe");
+        let until = std::time::Instant::now() + Duration::from_secs(5);
+        while !sender.has_subscribers(key).expect("matching") {
+            assert!(std::time::Instant::now() < until, "the peers never met");
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+        let publisher = ZenohPublisher {
+            publisher: sender
+                .declare(key, DEFAULT_CONTENT_TYPE, QosClass::Alert)
+                .expect("publisher"),
+            key: key.to_owned(),
+            payload: PayloadSlot::default(),
+        };
+        let payloads: Vec<Vec<u8>> = (0..100u8).map(|n| vec![n; 22]).collect();
+        crate::Publisher::put(&publisher, &payloads[0]).expect("put");
+        let buffer = kept(&publisher.payload);
+        for payload in &payloads[1..] {
+            crate::Publisher::put(&publisher, payload).expect("put");
+            assert_eq!(kept(&publisher.payload), buffer, "a put kept its buffer");
+        }
+        for payload in &payloads {
+            let got = hear.recv_timeout(Duration::from_secs(5)).expect("in time");
+            assert_eq!(&got, payload);
+        }
     }
 
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
