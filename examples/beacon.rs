@@ -11,16 +11,7 @@
 use std::time::Duration;
 
 use clap::Parser;
-use coop::codes::{ObjectClass, StationType};
-use coop::ids::{StationId, TrackId};
-use coop::nalgebra::{Point2, Vector2};
-use coop::position::Position;
-use coop::runtime::Runtime;
-use coop::secure_options::{Role, SecureOptions};
-use coop::services::cp::Detection;
-use coop::services::station::{Station as Core, StationConfig};
-use coop::station::Station;
-use coop::transport::zenoh::ZenohConfig;
+use coop::prelude::*;
 
 type Error = Box<dyn std::error::Error + Send + Sync>;
 
@@ -40,7 +31,7 @@ struct Args {
     no_multicast: bool,
     /// --secure and its files, as every `coop` command takes them (docs/security.md).
     #[command(flatten)]
-    secure: SecureOptions,
+    secure: coop::security::SecureOptions,
     /// How long to run; until Ctrl-C if not given.
     #[arg(long)]
     seconds: Option<u64>,
@@ -66,10 +57,10 @@ async fn main() -> Result<(), Error> {
     let network = Station::builder(&args.site, id)
         .station_type(StationType::Beacon)
         .zenoh(zenoh)
-        .security(args.secure.security(Role::Sender)?)
+        .security(args.secure.security(coop::security::Role::Sender)?)
         .build()
         .await?;
-    let core = Core::new(StationConfig::BEACON, id, StationType::Beacon)?;
+    let core = Services::new(ServicesConfig::BEACON, id, StationType::Beacon)?;
     let beacon = Runtime::start(network, core)?;
     beacon.pose(
         Position::from_metres(Point2::new(CENTRE.0, CENTRE.1))?,

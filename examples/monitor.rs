@@ -8,11 +8,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use coop::MessageKind;
-use coop::ids::StationId;
-use coop::keys::Selection;
-use coop::station::Station;
-use coop::transport::zenoh::ZenohConfig;
+use coop::prelude::*;
 
 type Error = Box<dyn std::error::Error + Send + Sync>;
 

@@ -6,25 +6,14 @@
 //! with `--secure --signing-key … --roster … --cert … --key … --ca …` signed, over mutual TLS.
 //!
 //! The robot's side is all this file holds: odometry and a lidar (simulated here) feed
-//! `coop::runtime::Runtime`, which runs the cooperative services and the network; the
+//! `coop::Runtime`, which runs the cooperative services and the network; the
 //! robot obeys the advice it gets back. It exits with an error unless it stopped short of
 //! the goods and reached the end of the aisle.
 
 use std::time::Duration;
 
 use clap::Parser;
-use coop::codes::{ObjectClass, StationType};
-use coop::ids::{StationId, TrackId};
-use coop::message::Motion;
-use coop::nalgebra::{Point2, Vector2};
-use coop::position::Position;
-use coop::runtime::Runtime;
-use coop::secure_options::{Role, SecureOptions};
-use coop::services::cp::Detection;
-use coop::services::station::{Advice, Station as Core, StationConfig, StationEvent};
-use coop::station::Station;
-use coop::transport::zenoh::ZenohConfig;
-use coop::units::{Acceleration, Heading, Speed, YawRate};
+use coop::prelude::*;
 
 type Error = Box<dyn std::error::Error + Send + Sync>;
 
@@ -44,7 +33,7 @@ struct Args {
     no_multicast: bool,
     /// --secure and its files, as every `coop` command takes them (docs/security.md).
     #[command(flatten)]
-    secure: SecureOptions,
+    secure: coop::security::SecureOptions,
 }
 
 /// The aisle runs along x from 0 to 16 m; the goods lie at 8 m until the operator comes.
@@ -72,10 +61,10 @@ async fn main() -> Result<(), Error> {
     };
     let network = Station::builder(&args.site, id)
         .zenoh(zenoh)
-        .security(args.secure.security(Role::Sender)?)
+        .security(args.secure.security(coop::security::Role::Sender)?)
         .build()
         .await?;
-    let core = Core::new(StationConfig::VEHICLE, id, StationType::Iav)?;
+    let core = Services::new(ServicesConfig::VEHICLE, id, StationType::Iav)?;
     let mut robot = Runtime::start(network, core)?;
 
     let mut x = 0.0;
@@ -130,7 +119,7 @@ async fn main() -> Result<(), Error> {
     println!("robot {id}: reached the aisle end; {sent} messages sent; {refused:?}");
     robot.close().await?;
 
-    let safety = StationConfig::VEHICLE
+    let safety = ServicesConfig::VEHICLE
         .cp
         .safety_distance
         .unwrap_or_default();
@@ -152,9 +141,9 @@ fn heading_east(speed: f64) -> Result<Motion, coop::RangeError> {
     })
 }
 
-fn report(robot: &Runtime, x: f64, event: &StationEvent) {
+fn report(robot: &Runtime, x: f64, event: &ServiceEvent) {
     match event {
-        StationEvent::Advice(advice) => {
+        ServiceEvent::Advice(advice) => {
             println!("x = {x:5.2} m: advice {advice:?}");
             robot.inspect(|core| {
                 for denm in core.den().own_events() {
@@ -168,11 +157,11 @@ fn report(robot: &Runtime, x: f64, event: &StationEvent) {
                 }
             });
         }
-        StationEvent::Alert(alert) => println!(
+        ServiceEvent::Alert(alert) => println!(
             "x = {x:5.2} m: alert {:?} {:?} from station {}",
             alert.change, alert.denm.situation_container.cause_code, alert.denm.station_id
         ),
-        StationEvent::Ldm(change) => println!("x = {x:5.2} m: map {change:?}"),
-        StationEvent::Negotiation(step) => println!("x = {x:5.2} m: intersection {step:?}"),
+        ServiceEvent::Ldm(change) => println!("x = {x:5.2} m: map {change:?}"),
+        ServiceEvent::Negotiation(step) => println!("x = {x:5.2} m: intersection {step:?}"),
     }
 }

@@ -6,16 +6,7 @@
 
 use std::time::Duration;
 
-use coop::codes::{Direction, ManeuverPhase, StationType};
-use coop::ids::{EntryArm, IntersectionId, RequestId, StationId, TaskPriority, Urgency};
-use coop::keys::Scope;
-use coop::message::{Destinater, ManeuverContainer, Motion};
-use coop::nalgebra::Point2;
-use coop::position::Position;
-use coop::station::Station;
-use coop::transport::zenoh::ZenohConfig;
-use coop::units::{Acceleration, Eta, GenerationTime, Heading, Speed, YawRate};
-use coop::{AckMcm, Cam, Mcm, Message};
+use coop::prelude::*;
 
 type Error = Box<dyn std::error::Error + Send + Sync>;
 

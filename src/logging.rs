@@ -5,10 +5,10 @@
 //! it opens a station, even one that logs nothing. Zenoh's links depend on `quinn`, which
 //! turns on `tracing`'s `log` feature; in a process where no subscriber was ever set, each
 //! span on Zenoh's path of a sample then goes through `log`'s fallback where it would be
-//! skipped. A process sending 50 000 CAMs from one station to another through two sessions
-//! ran 720–820 instructions more a CAM, 16–18 % more (callgrind, three runs each of
-//! coop-bench's `cam_path` example); `coop-bench pubsub` prints the throughput of raw Zenoh
-//! and of coop without a subscriber and with this one (BENCHMARKS.md).
+//! skipped, and every sample runs markedly more instructions (callgrind on coop-bench's
+//! `cam_path` example); `coop-bench pubsub` prints the throughput of raw Zenoh and of coop
+//! without a subscriber and with this one (BENCHMARKS.md, "Typed traffic against raw
+//! Zenoh").
 
 use std::ffi::OsStr;
 use std::io::IsTerminal;

@@ -11,20 +11,16 @@
 //! `--subscriber` installs coop's `tracing` subscriber first (`coop::logging`). N is
 //! 50 000 unless given.
 
-#[path = "../src/fixtures.rs"]
-mod fixtures;
-
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use coop::Cam;
 use coop::ids::StationId;
-use coop::keys::{Scope, Topic};
-use coop::station::Station;
+use coop::keys::Topic;
 use coop::transport::zenoh::ZenohTransport;
+use coop::{Cam, Scope, Station};
 
-use fixtures::{Error, cam, session_pair};
+use coop_bench::fixtures::{Error, cam, session_pair};
 
 const SENDER: StationId = StationId(7);
 

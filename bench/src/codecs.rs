@@ -5,8 +5,14 @@ use std::fmt::Write as _;
 use std::hint::black_box;
 use std::time::Duration;
 
-use coop_codecs::{Bincode, Codec, Json, Uper};
-use coop_core::message::Message;
+use coop::codec::Bincode;
+
+use coop::codec::Codec;
+
+use coop::codec::Json;
+
+use coop::Message;
+use coop::codec::Uper;
 
 use crate::reference::from_coop;
 use crate::timing::interleaved;

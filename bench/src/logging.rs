@@ -7,10 +7,11 @@
 use std::fmt::Write as _;
 use std::process::Command;
 
-use coop::keys::Scope;
+use coop::Scope;
 
 use crate::fixtures::{Error, cam, session_pair};
-use crate::pubsub::{RawPut, Subscribed, on_runtime, raw_throughput, station, typed_throughput};
+use crate::peers::{on_runtime, station};
+use crate::runs::{RawPut, Subscribed, raw_throughput, typed_throughput};
 use crate::timing::median;
 
 /// The flag that makes this command one of the child processes: `--logging-child

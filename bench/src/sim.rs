@@ -6,8 +6,11 @@
 use std::fmt::Write as _;
 use std::time::{Duration, Instant};
 
-use coop::sim::scenario::{self, ScenarioError};
-use coop::sim::{RunReport, SimError, SimOptions, SimPolicy, run_watched};
+use coop_sim::scenario;
+
+use coop_sim::report::RunReport;
+use coop_sim::scenario::ScenarioError;
+use coop_sim::{SimError, SimOptions, SimPolicy, run_watched};
 
 /// Why a simulator run could not be measured.
 #[derive(Debug, thiserror::Error)]

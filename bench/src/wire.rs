@@ -15,15 +15,12 @@ use std::time::Duration;
 use coop::Cam;
 use coop::codec::{Codec, CodecId, Uper};
 use coop::ids::StationId;
-use coop::keys::Scope;
-use coop::station::Station;
 use coop::transport::zenoh::ZenohTransport;
+use coop::{Scope, Station};
 use std::fmt::Write as _;
 
-use crate::fixtures::{Error, cam, loopback_peer};
-use crate::pubsub::{
-    Arrivals, InTurn, cams_subscribed, counting_subscriber, on_runtime, wait_matching,
-};
+use crate::fixtures::{Error, InTurn, cam, loopback_peer};
+use crate::peers::{Arrivals, cams_subscribed, counting_subscriber, on_runtime, wait_matching};
 
 /// CAMs per figure.
 const MESSAGES: u64 = 1000;

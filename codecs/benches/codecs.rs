@@ -1,5 +1,7 @@
 //! Encode and decode time per message type and codec, on the "typical" golden vector of
-//! each type. `cargo bench -p coop-codecs --bench codecs`; figures in BENCHMARKS.md.
+//! each type, under criterion: `cargo bench -p coop-codecs --bench codecs`. The figures
+//! BENCHMARKS.md keeps come from `coop-bench codecs`, which sets them next to rasn's in the
+//! same run ("Codecs against rasn").
 
 use std::hint::black_box;
 

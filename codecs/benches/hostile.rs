@@ -2,7 +2,8 @@
 //! run: every file of the fuzz seed corpus (`fuzz/corpus/`: the golden vectors, each cut in
 //! half and with a byte too many, a u64::MAX length prefix, bad tags, deep JSON, random
 //! bytes; `fuzz/make_corpus.py`), plus a 64 KiB block of random bytes per codec.
-//! `cargo bench -p coop-codecs --bench hostile`; figures in BENCHMARKS.md.
+//! `cargo bench -p coop-codecs --bench hostile`; figures in BENCHMARKS.md,
+//! "Hostile input: time to refuse".
 //!
 //! What it shows: the time to refuse bad input is bounded by a small multiple of the time
 //! to decode the largest valid message (the 128-object CPM), so that a flood of bad input

@@ -172,6 +172,32 @@ impl CodecId {
         Self::ALL.into_iter().find(|id| id.code() == code)
     }
 
+    /// Decodes one whole message of kind `expected` written by this codec: a receiver's
+    /// path, where the sample's content type named the codec and its key the kind. The
+    /// codec is chosen here by name, not through `dyn Codec`, so that its decoder is inlined
+    /// into the caller and builds the message where the caller keeps it (UPER reads the
+    /// typical CAM at fixed places: see [`Uper`](crate::Uper)).
+    ///
+    /// # Errors
+    /// [`DecodeErrorKind::NotBuilt`] when this build leaves the codec out, and every
+    /// error of [`Codec::decode_expecting`].
+    #[inline]
+    pub fn decode_expecting(
+        self,
+        bytes: &[u8],
+        expected: MessageKind,
+    ) -> Result<Message, DecodeError> {
+        match self {
+            #[cfg(feature = "uper")]
+            Self::Uper => crate::Uper::decode_inline(bytes, Some(expected)),
+            #[allow(unreachable_patterns)]
+            other => match other.codec() {
+                Some(codec) => codec.decode_expecting(bytes, expected),
+                None => Err(DecodeError::new(other, DecodeErrorKind::NotBuilt)),
+            },
+        }
+    }
+
     /// The codec itself, when this build includes it.
     pub fn codec(self) -> Option<&'static dyn Codec> {
         match self {
@@ -224,6 +250,30 @@ mod tests {
             assert_eq!(id.codec().map(Codec::id), Some(id));
         }
         assert!("per".parse::<CodecId>().is_err());
+        // Every codec of the build decodes by name what it encodes, and refuses another kind.
+        let cam = coop_core::message::Message::Cam(coop_core::message::Cam {
+            station_id: coop_core::ids::StationId(7),
+            generation_time: coop_core::units::GenerationTime(5),
+            station_type: coop_core::codes::StationType::Iav,
+            current_position: coop_core::position::Position::from_metres(
+                coop_core::nalgebra::Point2::new(1.0, 2.0),
+            )
+            .unwrap(),
+            motion: None,
+        });
+        for id in CodecId::ALL {
+            let Some(codec) = id.codec() else {
+                let refused = id.decode_expecting(&[], MessageKind::Cam).unwrap_err();
+                assert_eq!(refused.kind(), &DecodeErrorKind::NotBuilt);
+                continue;
+            };
+            let bytes = codec.encode(&cam);
+            assert_eq!(
+                id.decode_expecting(&bytes, MessageKind::Cam).as_ref(),
+                Ok(&cam)
+            );
+            assert!(id.decode_expecting(&bytes, MessageKind::Cpm).is_err());
+        }
         assert_eq!(CodecId::from_content_type("application/json"), None);
         assert_eq!(CodecId::from_code(0), None);
     }

@@ -200,6 +200,10 @@ pub enum DecodeErrorKind {
         /// Why.
         reason: String,
     },
+    /// The codec is known but this build leaves it out (its cargo feature is off): a
+    /// receiver cannot read what a sender wrote in it.
+    #[error("not in this build (its cargo feature is off)")]
+    NotBuilt,
 }
 
 #[cfg(any(feature = "uper", feature = "cdr"))]
@@ -220,7 +224,8 @@ impl DecodeErrorKind {
             | Self::UnsupportedVersion { .. }
             | Self::UnknownMessageId { .. }
             | Self::MessageIdMismatch { .. }
-            | Self::Syntax { .. } => None,
+            | Self::Syntax { .. }
+            | Self::NotBuilt => None,
         }
     }
 }

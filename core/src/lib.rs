@@ -12,9 +12,9 @@
 //!   a newer sender may add.
 //! - [`keys`]: the key expressions messages travel on, built and parsed as types.
 //! - [`services`]: the cooperative services as state machines driven by the caller's clock:
-//!   CA (CAM generation), DEN (DENM events), CP (perception and collision risk), and the
-//!   local dynamic map.
-//! - [`station`]: a [`Station`](station::Station) that composes the services.
+//!   CA (CAM generation), DEN (DENM events), CP (perception and collision risk), the local
+//!   dynamic map and the intersection negotiation, and [`Services`](services::Services),
+//!   which composes them into one station's.
 //! - [`random`]: a seeded generator, for the network emulator and the simulator.
 //! - [`Bounded`]: the wire range of every integer field, which the codecs encode generically.
 //!
@@ -29,7 +29,7 @@
 //!
 //! # The drive loop
 //! A runtime (the tokio driver of the `coop` crate, the simulator, a test) drives a
-//! [`Station`](station::Station) with four kinds of input, each with the time it happens:
+//! station's [`Services`](services::Services) with four kinds of input, each with the time it happens:
 //! - `handle_pose(now, position, motion)` when the vehicle's odometry has a new pose;
 //! - `handle_scan(now, detections)` for each complete sensor scan;
 //! - `handle_message(now, message)` for each message received from another station;
@@ -45,13 +45,13 @@
 //! use coop_core::codes::StationType;
 //! use coop_core::ids::StationId;
 //! use coop_core::position::Position;
-//! use coop_core::station::{Station, StationConfig};
+//! use coop_core::services::{Services, ServicesConfig};
 //! use coop_core::units::Timestamp;
 //! use nalgebra::Point2;
 //!
-//! let mut beacon = Station::new(StationConfig::BEACON, StationId(900), StationType::Beacon)?;
+//! let mut beacon = Services::new(ServicesConfig::BEACON, StationId(900), StationType::Beacon)?;
 //! let mut sent = Vec::new();
-//! let mut drain = |station: &mut Station, now: Timestamp| {
+//! let mut drain = |station: &mut Services, now: Timestamp| {
 //!     while let Some(outgoing) = station.poll_transmit() {
 //!         sent.push((now, outgoing.topic)); // a runtime publishes it here
 //!     }
@@ -83,7 +83,6 @@ pub mod random;
 #[cfg(feature = "serde")]
 mod serde_support;
 pub mod services;
-pub mod station;
 pub mod units;
 
 pub use bounded::{Bounded, RangeError};

@@ -1,7 +1,10 @@
-//! Exhaustive exploration of the real `Negotiator`s (issue 5; docs/protocol.md, "How it is
+//! Exhaustive exploration of the real `Negotiator`s (docs/protocol.md, "How it is
 //! verified"): 2 and 3 vehicles at one intersection, every schedule of their messages with
 //! losses, duplicates, late copies and a crash, on a depth-first search over fingerprinted
 //! states.
+//!
+//! One file, though long: the model's state, its transitions, the properties checked in
+//! every state and the runs over them are one argument, read together.
 //!
 //! The model:
 //! - Time runs in ticks of one retransmit interval (100 ms by default). A message sent

@@ -1,7 +1,7 @@
 //! What signing costs per message: UPER encoding alone against encoding and signing, and
 //! decoding alone against verifying and decoding, on the "typical" golden vector of each
 //! type, in the same run. `cargo bench -p coop-security --bench sign`; figures in
-//! BENCHMARKS.md.
+//! BENCHMARKS.md, "Signed traffic".
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};

@@ -1,36 +1,26 @@
-//! The warehouse world of `coop sim` (DESIGN §7, issue 6): the site as a lane graph and the
-//! robots' motion along it. Deterministic and free of clocks and I/O like coop-core; the
-//! `coop` crate runs real coop-core stations in it.
+//! coop's warehouse simulator, `coop sim` (docs/sim.md): robots drive a site's lane graph,
+//! every one a real coop station that encodes and decodes real messages, on the in-memory
+//! bus and its network emulator under a virtual clock (the same seed, the same run), or as
+//! Zenoh peers on 127.0.0.1 under the wall clock.
+//!
+//! - [`world`]: the site as a lane graph and what moves on it: robots' motion and paths,
+//!   their sensors, missions, goods and pedestrians. Deterministic, with no clock or I/O.
+//! - [`scenario`]: the built-in sites (the paper's plan, a crossroads, a deadlock case, a
+//!   grid of any size) and scenario files.
+//! - [`run`], [`run_watched`], [`run_live`]: one run of a scenario under a policy, every
+//!   robot's driver acting on what its sensors see and its station tells it, the world
+//!   counting what must never happen; [`Lockstep`] steps stations on the virtual clock.
+//! - [`report`]: what a run did, and `report.json` of a set of runs; [`picture`]: an SVG
+//!   of each run's trajectories, stops and incidents.
 
 #![forbid(unsafe_code)]
 
-pub mod map;
-pub mod mission;
-pub mod motion;
-pub mod obstacles;
-pub mod path;
-pub mod sensors;
-pub mod site;
+pub mod picture;
+pub mod report;
+mod run;
+pub mod scenario;
 pub mod world;
 
-#[cfg(test)]
-mod fixtures {
-    use nalgebra::Point2;
-
-    use crate::map::{Lane, Map, NodeId};
-    use crate::path::Path;
-
-    /// A straight one-way aisle along x from the origin, 2 m wide, as a path.
-    pub(crate) fn aisle(length: f64) -> Path {
-        let waypoints = vec![Point2::new(0.0, 0.0), Point2::new(length, 0.0)];
-        let lanes = vec![Lane {
-            from: NodeId(0),
-            to: NodeId(1),
-            width: 2.0,
-        }];
-        let map = Map::new(waypoints, lanes, vec![]).expect("a valid aisle");
-        let route = map.route(NodeId(0), NodeId(1)).expect("a route along it");
-        Path::new(&map, NodeId(0), &route)
-    }
-}
-pub mod svg;
+#[cfg(feature = "zenoh")]
+pub use run::run_live;
+pub use run::{Links, Lockstep, Partition, SimError, SimOptions, SimPolicy, run, run_watched};

@@ -19,7 +19,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::sample::{Locality, Sample, SampleKind};
 
 use super::layout::{Attachment, EntityKind, NODE_NAME, Node, RosTopics, bridge_publishers, gid};
-use crate::receive::decode_sample;
+use crate::receive::{KeyCache, ReceiveError, decode_for};
 
 /// What a bridge does.
 #[derive(Debug, Clone)]
@@ -216,15 +216,21 @@ impl Bridge {
             }
         }
         let to_ros = Arc::clone(&counters);
-        // The site's keys, declared as they come, so that Zenoh's fast path takes them.
+        // The site's keys, each parsed once and declared as it first comes, so that Zenoh's
+        // fast path takes it.
         let keys = Arc::new(WildcardKeys::new(session.clone()));
-        let seen = keys.watcher();
+        let declare = Arc::downgrade(&keys);
+        let cache = KeyCache::default();
         let site_messages = session
             .declare_subscriber(Selection::site_key_expr(&config.site))
             .allowed_origin(Locality::Remote)
             .callback(move |sample| {
-                seen.saw(sample.key_expr().as_str());
-                mirror(&sample, &publishers, &to_ros);
+                let topic = cache.topic(sample.key_expr().as_str(), |key| {
+                    if let Some(keys) = declare.upgrade() {
+                        keys.declare(key);
+                    }
+                });
+                mirror(&sample, topic, &publishers, &to_ros);
             })
             .wait()
             .map_err(zenoh_error)?;
@@ -258,12 +264,18 @@ fn declare_token(session: &zenoh::Session, key: &str) -> Result<LivelinessToken,
         .map_err(zenoh_error)
 }
 
-/// A site sample, checked as any receiver checks it, on its kind's ROS 2 topic.
-fn mirror(sample: &Sample, publishers: &[RosPublisher], counters: &Counters) {
+/// A site sample whose key gave `topic`, checked as any receiver checks it, on its kind's
+/// ROS 2 topic.
+fn mirror(
+    sample: &Sample,
+    topic: Result<Topic, ReceiveError>,
+    publishers: &[RosPublisher],
+    counters: &Counters,
+) {
     let key = sample.key_expr().as_str();
     let encoding = content_type_of(sample.encoding());
     let payload = sample.payload().to_bytes();
-    let decoded = match decode_sample(key, &encoding, &payload) {
+    let decoded = match topic.and_then(|topic| decode_for(topic, &encoding, &payload)) {
         Ok(decoded) => decoded,
         Err(error) => {
             counters.refused_from_site.fetch_add(1, Ordering::Relaxed);

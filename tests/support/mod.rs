@@ -12,14 +12,14 @@ use std::time::Duration;
 use coop::codec::CodecId;
 use coop::codes::{Direction, ManeuverPhase, StationType};
 use coop::ids::{EntryArm, IntersectionId, RequestId, StationId, TaskPriority, Urgency};
-use coop::message::{Destinater, ManeuverContainer, Motion};
 use coop::nalgebra::Point2;
 use coop::position::Position;
-use coop::station::{Station, StationBuilder, Subscription};
-use coop::transport::zenoh::ZenohConfig;
 use coop::transport::{Declaration, PresenceEvent};
 use coop::units::{Acceleration, Eta, GenerationTime, Heading, Speed, YawRate};
 use coop::{AckMcm, Cam, Mcm};
+use coop::{
+    Destinater, ManeuverContainer, Motion, Station, StationBuilder, Subscription, ZenohConfig,
+};
 use tokio::sync::mpsc;
 
 pub(crate) const SITE: &str = "test-site";
@@ -142,7 +142,7 @@ pub(crate) async fn take_exactly<T: std::fmt::Debug>(
     subscription: &mut Subscription<T>,
     count: usize,
     quiet: Duration,
-) -> Vec<coop::station::Received<T>> {
+) -> Vec<coop::Received<T>> {
     let mut got = Vec::with_capacity(count);
     within("the expected messages", async {
         while got.len() < count {
@@ -221,7 +221,7 @@ pub(crate) fn ack(from: u32, to: u32, intersection: u16, request: u16) -> AckMcm
 /// Checks that the changes of one DENM event run from Triggered to a cancellation;
 /// returns how many updates lie between.
 pub(crate) fn lifecycle_updates(changes: &[coop::services::den::EventChange]) -> usize {
-    use coop::message::Termination;
+    use coop::Termination;
     use coop::services::den::EventChange;
     assert_eq!(
         changes.first(),

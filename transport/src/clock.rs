@@ -1,7 +1,7 @@
 //! The wall-clock time at which a sample arrived, read cheaply.
 //!
-//! After the decode, reading `SystemTime::now` is the largest thing coop does to a sample
-//! on Zenoh's reception thread (`coop-bench pubsub` times each part; BENCHMARKS.md). So a
+//! Reading `SystemTime::now` is one of the dearest things coop would do to a sample on
+//! Zenoh's reception thread (`coop-bench pubsub` times each part, and both clocks). So a
 //! sample's arrival is read from the CPU's counter instead (through `quanta`: the TSC
 //! where it is invariant, the monotonic clock where it is not) and added to the last
 //! exact reading of the wall clock. Each thread takes an exact reading again after
@@ -35,7 +35,7 @@ pub fn arrival_time() -> Duration {
 }
 
 /// Calibrates the counter now, where the first [`arrival_time`] would otherwise do it, on
-/// a reception thread: a busy loop of up to 200 ms, which took 0.6 ms here.
+/// a reception thread: a busy loop (of up to 200 ms), which has no place there.
 pub fn calibrate() {
     counter();
 }

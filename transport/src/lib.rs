@@ -9,18 +9,27 @@
 //!   clock, for simulators and tests;
 //! - `zenoh` (feature `zenoh`, on by default): Zenoh peers on a LAN, clients of routers.
 //!
+//! Feature `testing` adds [`testing::Loopback`], a transport for tests and benchmarks that
+//! hands every publication to its subscriptions at once, on the publisher's thread.
+//!
 //! Handlers are plain callbacks, called on the backend's own threads with borrowed data,
 //! so a backend adds no copy and no queue: whoever wants a queue (the station runtime)
 //! puts one behind the callback.
 
 #![forbid(unsafe_code)]
 
-#[cfg(feature = "zenoh")]
+// The sample's arrival time, public only for the benchmark that times it alone.
+#[cfg(all(feature = "zenoh", feature = "bench-internals"))]
 pub mod clock;
+#[cfg(all(feature = "zenoh", not(feature = "bench-internals")))]
+#[allow(unreachable_pub)]
+mod clock;
 pub mod keyexpr;
 pub mod memory;
 pub mod ports;
 mod qos;
+#[cfg(feature = "testing")]
+pub mod testing;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
 
@@ -158,6 +167,14 @@ pub trait Transport: Send + Sync {
         key_expr: &str,
         handler: PresenceHandler,
     ) -> Result<Declaration, TransportError>;
+
+    /// Says that this transport's subscriptions with wildcards will go on delivering
+    /// samples on `key`, a key one of them delivered: a backend that routes a declared key
+    /// faster may declare it (Zenoh does: `zenoh::WildcardKeys`). A receiver calls it the
+    /// first time it sees a key, not for every sample. The default does nothing.
+    fn expect_key(&self, key: &str) {
+        let _ = key;
+    }
 
     /// Whether some subscriber, here or elsewhere, would now receive a message on `key`
     /// (for a publisher that wants to wait until someone listens).

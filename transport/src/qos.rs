@@ -3,7 +3,7 @@
 
 use coop_core::message::MessageKind;
 
-/// How a kind of message must be carried (DESIGN §4).
+/// How a kind of message must be carried (docs/keys.md, "Quality of service").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum QosClass {
     /// MCM and ACK_MCM: who may enter an intersection. Highest priority, sent at once;

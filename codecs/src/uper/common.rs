@@ -2,11 +2,10 @@
 //!
 //! Each is inlined into the messages that use it (`#[inline(always)]`). Called, it takes
 //! the reader or writer by `&mut`, whose state then goes to memory and back at each call;
-//! inlined, the state stays in registers. Inlining took 14 % off the instructions of an
-//! encode and of a decode, on the typical message of each type (callgrind on
-//! `examples/uper_typical_profile.rs`; BENCHMARKS.md). Left to
-//! itself, the compiler inlined some and not others, and changed its mind when the code
-//! round them changed: inlining only the readers made the CPM's writer a quarter slower.
+//! inlined, the state stays in registers, and an encode or a decode of every type runs
+//! fewer instructions (callgrind on `examples/uper_typical_profile.rs`). Left to itself,
+//! the compiler inlined some and not others, and changed its mind when the code round them
+//! changed: inlining only the readers once slowed the CPM's writer.
 
 use coop_core::codes::StationType;
 use coop_core::message::ManeuverContainer;

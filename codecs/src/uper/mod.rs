@@ -15,7 +15,7 @@ mod denm;
 mod mcm;
 
 use coop_core::ids::StationId;
-use coop_core::message::{Cam, Message, MessageKind, PROTOCOL_VERSION};
+use coop_core::message::{Message, MessageKind, PROTOCOL_VERSION};
 
 use crate::codec::check_expected;
 use crate::{Codec, CodecId, DecodeError, DecodeErrorKind};
@@ -26,47 +26,22 @@ use bits::{BitReader, BitWriter, within};
 pub struct Uper;
 
 impl Uper {
-    /// The length in bytes of a CAM of the typical shape (see
-    /// [`decode_typical_cam`](Self::decode_typical_cam)).
+    /// The length in bytes of a CAM of the typical shape: motion, no altitude, no
+    /// extension (what nearly every moving robot sends).
     pub const TYPICAL_CAM_LEN: usize = cam::TYPICAL_LEN;
 
-    /// The CAM in `bytes` if they hold one of the shape nearly every moving robot sends
-    /// (motion, no altitude, no extension), all of it valid; `None` for anything else,
-    /// which [`Codec::decode_message`] then reads, or refuses with the reason.
-    ///
-    /// [`Codec::decode_message`] tries this first too. Called directly, it is inlined where
-    /// the caller builds on the CAM, which then takes its fields from registers: behind
-    /// `dyn Codec` they are written field by field and read back whole at once, which the
-    /// CPU cannot forward from its store buffer (a stall a sample on a subscription's path;
-    /// BENCHMARKS.md).
-    ///
-    /// ```
-    /// use coop_codecs::{Codec, Uper};
-    /// # use coop_core::{codes::StationType, ids::StationId, message::{Cam, Message, Motion}, position::Position, units::*};
-    /// # let cam = Cam {
-    /// #     station_id: StationId(7),
-    /// #     generation_time: GenerationTime(1200),
-    /// #     station_type: StationType::Iav,
-    /// #     current_position: Position::from_metres(coop_core::nalgebra::Point2::new(12.5, -3.25)).unwrap(),
-    /// #     motion: Some(Motion {
-    /// #         heading: Heading::from_radians(1.2).unwrap(),
-    /// #         speed: Speed::from_metres_per_second(1.5).unwrap(),
-    /// #         yaw_rate: YawRate::from_radians_per_second(0.1).unwrap(),
-    /// #         longitudinal_acceleration: Acceleration::from_metres_per_second_squared(0.2).unwrap(),
-    /// #     }),
-    /// # };
-    /// let bytes = Uper.encode(&Message::Cam(cam.clone()));
-    /// assert_eq!(bytes.len(), Uper::TYPICAL_CAM_LEN);
-    /// assert_eq!(Uper::decode_typical_cam(&bytes), Some(cam.clone()));
-    /// // A CAM without its motion container is read by the general decoder.
-    /// let still = Message::Cam(Cam { motion: None, ..cam });
-    /// let bytes = Uper.encode(&still);
-    /// assert_eq!(Uper::decode_typical_cam(&bytes), None);
-    /// assert_eq!(Uper.decode(&bytes).unwrap(), still);
-    /// ```
+    /// [`Codec::decode_message`] called by name ([`CodecId::decode_expecting`]): inlined
+    /// where the caller builds on the message. A CAM of the shape nearly every moving robot
+    /// sends (motion, no altitude, no extension) is read at fixed places and its fields
+    /// then come from registers: behind `dyn Codec` they are written field by field and
+    /// read back whole at once, which the CPU cannot forward from its store buffer
+    /// (BENCHMARKS.md, "Typed traffic against raw Zenoh").
     #[inline]
-    pub fn decode_typical_cam(bytes: &[u8]) -> Option<Cam> {
-        cam::decode_typical(bytes)
+    pub(crate) fn decode_inline(
+        bytes: &[u8],
+        expected: Option<MessageKind>,
+    ) -> Result<Message, DecodeError> {
+        decode(bytes, expected)
     }
 
     /// The kind of a UPER-encoded message, read from its header without decoding the rest.
@@ -138,6 +113,7 @@ fn read_version_and_id(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError
     Ok(kind)
 }
 
+#[inline]
 fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
     if let Some(cam) = cam::decode_typical(bytes) {
         check_expected(CodecId::Uper, expected, MessageKind::Cam)?;

@@ -1,9 +1,0 @@
-//! The `coop` command line.
-
-mod cli;
-
-use std::process::ExitCode;
-
-fn main() -> ExitCode {
-    cli::main()
-}
