@@ -7,7 +7,7 @@
 //! own work without a transport's, and [`Loopback::deliver`] hands a sample to the
 //! subscriptions as a transport's reception thread would.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
@@ -28,6 +28,10 @@ struct Subscriptions {
 #[derive(Clone, Default)]
 pub struct Loopback {
     subscriptions: Arc<Mutex<Subscriptions>>,
+    /// Moved on by every subscription made or dropped: a publisher matches its key against
+    /// the subscriptions again only then, so that a put costs about what a transport's own
+    /// delivery does, not a key match per subscription (the benchmarks time coop on it).
+    generation: Arc<AtomicU64>,
     discard: bool,
     publishers_declared: Arc<AtomicUsize>,
     keys_expected: Arc<AtomicUsize>,
@@ -59,13 +63,22 @@ impl Loopback {
     /// Hands a sample on `key` to every subscription whose key expression includes it, on
     /// this thread, as a transport's reception thread would.
     pub fn deliver(&self, key: &str, encoding: &str, payload: &[u8]) {
-        let handlers: Vec<Handler> = lock(&self.subscriptions)
+        self.hand(&self.matching(key), key, encoding, payload);
+    }
+
+    /// The handlers of the subscriptions whose key expression includes `key`.
+    fn matching(&self, key: &str) -> Arc<[Handler]> {
+        lock(&self.subscriptions)
             .active
             .iter()
             .filter(|(_, expr, _)| includes(expr, key))
             .map(|(_, _, handler)| Arc::clone(handler))
-            .collect();
-        // Not under the lock: a handler may publish or subscribe in turn.
+            .collect()
+    }
+
+    /// Calls `handlers` with a sample, under no lock: a handler may publish or subscribe in
+    /// turn.
+    fn hand(&self, handlers: &[Handler], key: &str, encoding: &str, payload: &[u8]) {
         let received_at = self.now();
         for handler in handlers {
             handler(Delivery {
@@ -113,15 +126,34 @@ struct LoopbackPublisher {
     key: String,
     encoding: String,
     transport: Loopback,
+    /// The handlers its key reaches, as of a generation of the subscriptions.
+    reaches: Mutex<Option<(u64, Arc<[Handler]>)>>,
+}
+
+impl LoopbackPublisher {
+    /// The handlers its key reaches now, matched again only if the subscriptions changed.
+    fn reaches(&self) -> Arc<[Handler]> {
+        let generation = self.transport.generation.load(Ordering::Acquire);
+        let mut reaches = self
+            .reaches
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        match &*reaches {
+            Some((of, handlers)) if *of == generation => Arc::clone(handlers),
+            _ => {
+                let handlers = self.transport.matching(&self.key);
+                *reaches = Some((generation, Arc::clone(&handlers)));
+                handlers
+            }
+        }
+    }
 }
 
 impl Publisher for LoopbackPublisher {
     fn put(&self, payload: &[u8]) -> Result<(), TransportError> {
-        if self.transport.discard {
-            std::hint::black_box(payload);
-        } else {
-            self.transport.deliver(&self.key, &self.encoding, payload);
-        }
+        let handlers = self.reaches();
+        self.transport
+            .hand(&handlers, &self.key, &self.encoding, payload);
         Ok(())
     }
 
@@ -130,10 +162,26 @@ impl Publisher for LoopbackPublisher {
     }
 }
 
+/// A publisher of a [`Loopback::discarding`] transport: a put does nothing else, so that
+/// a publish on it times the station's own work.
+struct DiscardingPublisher(String);
+
+impl Publisher for DiscardingPublisher {
+    fn put(&self, payload: &[u8]) -> Result<(), TransportError> {
+        std::hint::black_box(payload);
+        Ok(())
+    }
+
+    fn key(&self) -> &str {
+        &self.0
+    }
+}
+
 /// Undeclares a subscription when dropped.
 struct Unsubscribe {
     id: u64,
     subscriptions: Arc<Mutex<Subscriptions>>,
+    generation: Arc<AtomicU64>,
 }
 
 impl Drop for Unsubscribe {
@@ -141,6 +189,7 @@ impl Drop for Unsubscribe {
         lock(&self.subscriptions)
             .active
             .retain(|(id, _, _)| *id != self.id);
+        self.generation.fetch_add(1, Ordering::Release);
     }
 }
 
@@ -153,10 +202,14 @@ impl Transport for Loopback {
     ) -> Result<Box<dyn Publisher>, TransportError> {
         validate_key(key)?;
         self.publishers_declared.fetch_add(1, Ordering::Relaxed);
+        if self.discard {
+            return Ok(Box::new(DiscardingPublisher(key.to_owned())));
+        }
         Ok(Box::new(LoopbackPublisher {
             key: key.to_owned(),
             encoding: encoding.to_owned(),
             transport: self.clone(),
+            reaches: Mutex::new(None),
         }))
     }
 
@@ -168,9 +221,12 @@ impl Transport for Loopback {
         subscriptions
             .active
             .push((id, key_expr.to_owned(), handler));
+        drop(subscriptions);
+        self.generation.fetch_add(1, Ordering::Release);
         Ok(Declaration::new(Unsubscribe {
             id,
             subscriptions: Arc::clone(&self.subscriptions),
+            generation: Arc::clone(&self.generation),
         }))
     }
 
@@ -240,12 +296,18 @@ mod tests {
         );
         assert!(transport.handler("site/a").is_some());
         assert!(transport.has_subscribers("site/b").unwrap());
+        // A subscription made after a publisher's puts is reached by the next one.
+        let late = Arc::default();
+        let _late = transport.subscribe("site/b", counting(&late)).unwrap();
+        b.put(b"fgh").unwrap();
+        assert_eq!(late.load(Ordering::Relaxed), 3);
+        assert_eq!(all.load(Ordering::Relaxed), 8);
         drop(every);
         b.put(b"de").unwrap();
-        assert_eq!(all.load(Ordering::Relaxed), 5, "unsubscribed");
-        assert!(!transport.has_subscribers("site/b").unwrap());
+        assert_eq!(all.load(Ordering::Relaxed), 8, "unsubscribed");
+        assert!(transport.has_subscribers("site/b").unwrap(), "the late one");
         assert_eq!(transport.publishers_declared(), 2);
-        assert_eq!(transport.subscriptions(), 1);
+        assert_eq!(transport.subscriptions(), 2);
     }
 
     #[test]

@@ -115,8 +115,11 @@ fn read_version_and_id(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError
 
 #[inline]
 fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
-    if let Some(cam) = cam::decode_typical(bytes) {
-        check_expected(CodecId::Uper, expected, MessageKind::Cam)?;
+    // A typical CAM where another kind is expected is refused by the general reader, which
+    // reads its header.
+    if expected.is_none_or(|kind| kind == MessageKind::Cam)
+        && let Some(cam) = cam::decode_typical(bytes)
+    {
         return Ok(Message::Cam(cam));
     }
     decode_general(bytes, expected)
