@@ -41,6 +41,14 @@ impl Uper {
         bytes: &[u8],
         expected: Option<MessageKind>,
     ) -> Result<Message, DecodeError> {
+        // A typical CAM where another kind is expected is refused by the general reader,
+        // which reads its header.
+        if expected.is_none_or(|kind| kind == MessageKind::Cam)
+            && let Some(cam) = cam::decode_typical(bytes)
+        {
+            return Ok(Message::Cam(cam));
+        }
+        // Not `decode_general`: called only from `decode`, it is inlined there.
         decode(bytes, expected)
     }
 
@@ -113,13 +121,12 @@ fn read_version_and_id(r: &mut BitReader<'_>) -> Result<MessageKind, DecodeError
     Ok(kind)
 }
 
-#[inline]
+/// [`Codec::decode_message`]: the typical CAM at fixed places, any other message by
+/// [`decode_general`]. Apart from [`Uper::decode_inline`], which other crates inline, so
+/// that this one keeps the general reader inlined in it.
 fn decode(bytes: &[u8], expected: Option<MessageKind>) -> Result<Message, DecodeError> {
-    // A typical CAM where another kind is expected is refused by the general reader, which
-    // reads its header.
-    if expected.is_none_or(|kind| kind == MessageKind::Cam)
-        && let Some(cam) = cam::decode_typical(bytes)
-    {
+    if let Some(cam) = cam::decode_typical(bytes) {
+        check_expected(CodecId::Uper, expected, MessageKind::Cam)?;
         return Ok(Message::Cam(cam));
     }
     decode_general(bytes, expected)
