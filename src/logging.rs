@@ -7,8 +7,8 @@
 //! span on Zenoh's path of a sample then goes through `log`'s fallback where it would be
 //! skipped, and every sample runs markedly more instructions (callgrind on coop-bench's
 //! `cam_path` example); `coop-bench pubsub` prints the throughput of raw Zenoh and of coop
-//! without a subscriber and with this one (BENCHMARKS.md, "Typed traffic against raw
-//! Zenoh").
+//! without a subscriber and with this one (BENCHMARKS.md, "Without a tracing
+//! subscriber").
 
 use std::ffi::OsStr;
 use std::io::IsTerminal;

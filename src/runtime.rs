@@ -86,7 +86,7 @@ pub const EVENT_QUEUE: usize = 1024;
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
     /// The core and the network station are not the same station.
-    #[error("the core station is {core}, the network station {network}")]
+    #[error("the services are of station {core}, the network station is {network}")]
     IdMismatch {
         /// The core's id.
         core: StationId,
@@ -109,7 +109,7 @@ pub struct RuntimeStats {
     pub events_dropped: u64,
 }
 
-/// A core station driven on a network station by a tokio task.
+/// A station's services driven on a network station by a tokio task.
 #[derive(Debug)]
 pub struct Runtime {
     shared: Arc<Shared>,
@@ -121,10 +121,10 @@ pub struct Runtime {
 #[derive(Debug)]
 struct Shared {
     core: Mutex<Services>,
-    /// What the core published, per kind; taken under the core's lock.
+    /// What the services published, per kind; taken under their lock.
     traffic: Mutex<BTreeMap<MessageKind, Traffic>>,
     network: Station,
-    /// Told when an input may have moved the core's next wake-up.
+    /// Told when an input may have moved the services' next wake-up.
     rescheduled: Notify,
     events: mpsc::Sender<ServiceEvent>,
     steps: AtomicU64,
@@ -263,7 +263,7 @@ impl Runtime {
         self.shared.lock().advice()
     }
 
-    /// Any other input to the core station (see its `handle_*` methods), at the
+    /// Any other input to the services (see their `handle_*` methods), at the
     /// transport's time now, under its lock: be quick. What it sends is published and its
     /// events queued, as after the methods above.
     pub fn input<R>(&self, handle: impl FnOnce(&mut Services, Timestamp) -> R) -> R {
@@ -275,7 +275,7 @@ impl Runtime {
         lock(&self.shared.traffic).clone()
     }
 
-    /// A look at the core station (its map, its event table) under its lock: be quick.
+    /// A look at the services (their map, their event table) under their lock: be quick.
     pub fn inspect<R>(&self, look: impl FnOnce(&Services) -> R) -> R {
         look(&self.shared.lock())
     }
@@ -362,7 +362,7 @@ impl Shared {
     }
 
     /// Runs `handle` on the core at the current time, then publishes what it has to send
-    /// and queues its events, under the lock so that messages leave in the core's order.
+    /// and queues its events, under the lock so that messages leave in the services' order.
     fn step<R>(&self, handle: impl FnOnce(&mut Services, Timestamp) -> R) -> R {
         let mut core = self.lock();
         let result = handle(&mut core, self.now());

@@ -1,6 +1,6 @@
 //! `cargo bench -p coop-bench -- [codecs] [pubsub] [wire] [signed] [links] [sim] [--quick]`:
 //! coop's figures, each next to its reference and the ratio, from one run, with the machine
-//! and the versions they were measured with (BENCHMARKS.md holds the tables it printed).
+//! and the versions they were measured with (BENCHMARKS.md keeps the current table of each aim).
 
 // The sections, each of which imports only what they share below, never another section.
 mod codecs;

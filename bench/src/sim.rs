@@ -1,6 +1,6 @@
 //! The simulator against real time: simulated seconds per wall second on the `grid`
 //! scenario as the fleet grows (1.0 keeps up with the clock), and what tiling saves each
-//! robot. Every robot is a real core station on the virtual-clock memory bus, UPER
+//! robot. Every robot is a real station with its own services on the virtual-clock memory bus, UPER
 //! encoded, under the priority rules.
 
 use std::fmt::Write as _;

@@ -5,8 +5,7 @@
 //! This machine's speed moves by more than coop's cost within a second. Chunks of tens of
 //! milliseconds by turns put a slow stretch on both ways alike, where a pair of long runs
 //! (one run of each way, one after the other) puts it on one; the pairs' ratios spread
-//! much less in chunks (BENCHMARKS.md, "The throughput aim in chunks by turns, and a
-//! station's two threads against two stations").
+//! much less in chunks (BENCHMARKS.md, "How these were measured").
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};

@@ -59,7 +59,7 @@ impl Member {
         }
     }
 
-    /// [`flush`](Self::flush), then notes the core's next wake-up: after every step of it.
+    /// [`flush`](Self::flush), then notes the services' next wake-up: after every step of them.
     fn settle(&mut self, now: Timestamp) {
         self.flush(now);
         self.wakeup = self.core.next_wakeup();

@@ -74,7 +74,7 @@ pub async fn run_watched(
 }
 
 /// Runs `scenario` under `policy` on the wall clock, every robot (and supervisor beacon) a
-/// real Zenoh peer on 127.0.0.1 with its own core station and tokio runtime driver; the
+/// real Zenoh peer on 127.0.0.1 with its own services and tokio runtime driver; the
 /// network is the machine's loopback, so `options.netem` and `options.seed`'s network
 /// draws do not apply (the seed still places the goods), and every station hears the
 /// whole site, tiled or not. Not deterministic: messages arrive when they do. Call it

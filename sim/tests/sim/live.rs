@@ -1,5 +1,5 @@
 //! `coop sim --live`: the same scenarios with every robot (and supervisor beacon) a real
-//! Zenoh peer on 127.0.0.1, each core station driven by its own runtime on the wall clock.
+//! Zenoh peer on 127.0.0.1, each station's services driven by their own runtime on the wall clock.
 //! Not deterministic, so these check what must hold in every run.
 
 use std::time::Duration;

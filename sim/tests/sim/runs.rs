@@ -1,5 +1,5 @@
 //! The simulator's crossroads (the paper's Gazebo test): four robots, one per arm, cross
-//! at once. Every robot is a real core station on the virtual-clock memory bus, every
+//! at once. Every robot is a real station with its own services on the virtual-clock memory bus, every
 //! message UPER-encoded.
 
 use std::time::Duration;

@@ -1,4 +1,4 @@
-//! Scenario tests: core stations on the memory bus and its network emulator, on a
+//! Scenario tests: stations' services on the memory bus and its network emulator, on a
 //! virtual clock (coop_sim::Lockstep), with every message really encoded (UPER).
 
 use std::collections::BTreeSet;
