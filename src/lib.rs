@@ -137,11 +137,9 @@ pub mod codec {
 pub mod transport {
     #[cfg(feature = "bench-internals")]
     pub use coop_transport::clock;
-    #[cfg(feature = "testing")]
-    pub use coop_transport::testing;
     pub use coop_transport::{
         Declaration, Delivery, Handler, PresenceEvent, PresenceHandler, Publisher, QosClass,
-        Transport, TransportError, keyexpr, memory, ports,
+        Transport, TransportError, keyexpr, memory, ports, testing,
     };
 
     /// The Zenoh backend ([`ZenohConfig`](crate::ZenohConfig) is at the crate root).

@@ -9,7 +9,7 @@
 //!   clock, for simulators and tests;
 //! - `zenoh` (feature `zenoh`, on by default): Zenoh peers on a LAN, clients of routers.
 //!
-//! Feature `testing` adds [`testing::Loopback`], a transport for tests and benchmarks that
+//! [`testing::Loopback`] is a transport for tests and benchmarks, an application's too: it
 //! hands every publication to its subscriptions at once, on the publisher's thread.
 //!
 //! Handlers are plain callbacks, called on the backend's own threads with borrowed data,
@@ -28,7 +28,6 @@ pub mod keyexpr;
 pub mod memory;
 pub mod ports;
 mod qos;
-#[cfg(feature = "testing")]
 pub mod testing;
 #[cfg(feature = "zenoh")]
 pub mod zenoh;

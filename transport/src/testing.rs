@@ -1,4 +1,4 @@
-//! A transport for tests and benchmarks (feature `testing`): what is published on it is
+//! A transport for tests and benchmarks: what is published on it is
 //! handed at once, on the publisher's thread, to its subscriptions whose key expression
 //! includes the key, and what it was asked to do is counted. No network, no emulator, no
 //! clock of its own: the time is the wall clock's, as Zenoh gives it.
