@@ -11,7 +11,7 @@ use coop::ids::{EntryArm, IntersectionId, StationId, TaskPriority, Urgency};
 use coop::nalgebra::Point2;
 use coop::position::Position;
 use coop::services::negotiation::{
-    CrossingRequest, NegotiationError, NegotiationEvent, Policy, Revocation,
+    CrossingRequest, NegotiationConfig, NegotiationError, NegotiationEvent, Policy, Revocation,
 };
 use coop::services::{ServiceEvent, Services, ServicesConfig};
 use coop::units::Eta;
@@ -50,6 +50,17 @@ pub(super) struct CrossArgs {
     /// Give up, and exit with an error, if not through after this long, ms.
     #[arg(long, default_value_t = 30_000)]
     timeout: u64,
+    /// The site's stations, where known (comma-separated ids; with --secure, those of
+    /// the roster by default): once every one is heard, the vehicle need not hear the
+    /// site for a lease before it may go. Its own id alone says it has the site to
+    /// itself: it goes without waiting to hear anyone.
+    #[arg(long, value_delimiter = ',')]
+    stations: Option<Vec<u32>>,
+    /// Having heard no one at all this long after it started, ms, the vehicle takes
+    /// itself to be alone on the site and goes; 0: never, it waits until it hears
+    /// someone.
+    #[arg(long, default_value_t = 10_000)]
+    alone_after: u64,
     #[command(flatten)]
     network: NetworkArgs,
 }
@@ -70,11 +81,21 @@ const TICK: Duration = Duration::from_millis(10);
 pub(super) fn run(args: &CrossArgs) -> Result<(), CliError> {
     let id = StationId(args.id);
     let security = args.network.security(Role::Sender)?;
-    let config = ServicesConfig {
-        negotiation: coop::services::negotiation::NegotiationConfig::new(match args.policy {
+    let roster = match (&args.stations, &security) {
+        (Some(ids), _) => Some(ids.iter().map(|&id| StationId(id)).collect()),
+        (None, Some(security)) => Some(security.roster.members().keys().copied().collect()),
+        (None, None) => None,
+    };
+    let negotiation = NegotiationConfig {
+        roster,
+        alone_after: (args.alone_after > 0).then(|| Duration::from_millis(args.alone_after)),
+        ..NegotiationConfig::new(match args.policy {
             PolicyArg::Priority => Policy::PriorityRules,
             PolicyArg::Strong => Policy::StrongCooperation,
-        }),
+        })
+    };
+    let config = ServicesConfig {
+        negotiation,
         ..ServicesConfig::VEHICLE
     };
     let request = CrossingRequest {

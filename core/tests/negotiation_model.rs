@@ -21,6 +21,10 @@
 //!   matters to no one any more: copies for it are dropped.
 //! - A bystander, a station taking no part, is heard by everyone at the start of each
 //!   tick: it shows that their reception works, so that a crashed holder's claim lapses.
+//! - Links: by default every station has heard the site (the bystander) for a lease
+//!   before the first tick. A station may instead start deaf, its links coming up at a
+//!   later tick (every combination of the given ticks is explored): until then it hears
+//!   no one, the bystander neither, and no one hears it.
 //!
 //! Checked at the end of every tick: no two vehicles with conflicting maneuvers inside at
 //! once (a vehicle that crashes inside counts until the end of that tick; after that, what
@@ -65,6 +69,9 @@ struct Model {
     /// part (its CAMs): the evidence that its reception works, without which a silent
     /// claim never lapses. Its messages are not subject to the faults.
     bystander: bool,
+    /// The ticks at which a station's links may come up (0: up, and the site heard, from
+    /// before the first tick); every combination over the stations is explored.
+    links_up: Vec<u32>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -127,7 +134,21 @@ impl Model {
             budget,
             horizon: 60,
             bystander: true,
+            links_up: vec![0],
         }
+    }
+
+    /// The stations: the vehicles, and the supervisor under its policy.
+    fn stations(&self) -> usize {
+        self.vehicles + usize::from(self.policy == PolicyKind::Supervisor)
+    }
+
+    /// How long the stations with links up from the start have heard the site before
+    /// the first tick: long enough to hear it.
+    fn heard_before(&self) -> u64 {
+        self.config.hearing.map_or(0, |hearing| {
+            u64::try_from(hearing.as_millis()).expect("short")
+        })
     }
 
     fn tick_ms(&self) -> u64 {
@@ -196,6 +217,8 @@ struct State {
     /// Sorted, so that the same copies make the same state.
     in_flight: Vec<InFlight>,
     used: Faults,
+    /// The tick each station's links come up.
+    links_up: Vec<u32>,
 }
 
 /// What one station can have done by the end of a tick.
@@ -236,14 +259,18 @@ struct Report {
     violation: Option<Violation>,
 }
 
+/// A station's tick: the tick, the station, whether its links are up, where it starts,
+/// and its arrivals.
+type OutcomeKey = (u32, usize, bool, Node, Vec<u32>);
+
 struct Explorer<'m> {
     model: &'m Model,
     /// Every distinct message sent so far, so that states hold small indices.
     messages: Vec<Message>,
     message_index: HashMap<Message, u32>,
-    /// What a station can do in a tick depends only on the tick, the station and its
-    /// arrivals; many states share them.
-    outcome_cache: HashMap<(u32, usize, Node, Vec<u32>), Vec<Outcome>>,
+    /// What a station can do in a tick depends only on the tick, the station, whether its
+    /// links are up and its arrivals; many states share them.
+    outcome_cache: HashMap<OutcomeKey, Vec<Outcome>>,
 }
 
 impl<'m> Explorer<'m> {
@@ -257,7 +284,7 @@ impl<'m> Explorer<'m> {
     }
 
     fn now(&self, tick: u32) -> Timestamp {
-        Timestamp(u64::from(tick) * self.model.tick_ms())
+        Timestamp(self.model.heard_before() + u64::from(tick) * self.model.tick_ms())
     }
 
     fn intern(&mut self, message: Message) -> u32 {
@@ -270,56 +297,68 @@ impl<'m> Explorer<'m> {
         index
     }
 
-    /// One state per combination of arrival ticks.
+    /// One state per combination of arrival ticks and of link ticks.
     fn initial_states(&self) -> Vec<State> {
         let model = self.model;
-        let mut combinations = vec![Vec::new()];
-        for _ in 0..model.vehicles {
-            combinations = combinations
-                .into_iter()
-                .flat_map(|prefix: Vec<u32>| {
-                    model.arrivals.iter().map(move |&at| {
-                        let mut next = prefix.clone();
-                        next.push(at);
-                        next
-                    })
-                })
-                .collect();
-        }
-        combinations
-            .into_iter()
-            .map(|arrivals| {
+        let arrivals = combinations(&model.arrivals, model.vehicles);
+        let links = combinations(&model.links_up, model.stations());
+        let mut states = Vec::new();
+        for arrivals in &arrivals {
+            for links_up in &links {
                 let mut nodes: Vec<Node> = arrivals
                     .iter()
                     .enumerate()
-                    .map(|(vehicle, &at)| self.node(vehicle, StationType::Iav, Phase::Arriving(at)))
+                    .map(|(vehicle, &at)| {
+                        self.node(vehicle, StationType::Iav, Phase::Arriving(at), links_up)
+                    })
                     .collect();
                 if model.policy == PolicyKind::Supervisor {
-                    nodes.push(self.node(model.vehicles, StationType::Beacon, Phase::Beacon));
+                    let beacon =
+                        self.node(model.vehicles, StationType::Beacon, Phase::Beacon, links_up);
+                    nodes.push(beacon);
                 }
-                State {
+                states.push(State {
                     tick: 0,
                     nodes,
                     in_flight: Vec::new(),
                     used: Faults::NONE,
-                }
-            })
-            .collect()
+                    links_up: links_up.clone(),
+                });
+            }
+        }
+        states
     }
 
-    fn node(&self, index: usize, station_type: StationType, phase: Phase) -> Node {
-        let negotiator = Negotiator::new(
+    fn node(
+        &self,
+        index: usize,
+        station_type: StationType,
+        phase: Phase,
+        links_up: &[u32],
+    ) -> Node {
+        let mut negotiator = Negotiator::new(
             self.model.config.clone(),
             self.model.station_id(index),
             station_type,
             Position::ORIGIN,
         )
         .expect("a valid configuration");
+        // Up from the start: it has heard the site for a while already.
+        if self.model.bystander && links_up[index] == 0 {
+            negotiator.heard_from(Timestamp(0), BYSTANDER);
+        }
         Node { negotiator, phase }
     }
 
     /// Every distinct way station `index` can go through tick `tick`, given its arrivals.
-    fn outcomes(&mut self, tick: u32, index: usize, node: &Node, arrivals: &[u32]) -> Vec<Outcome> {
+    fn outcomes(
+        &mut self,
+        tick: u32,
+        index: usize,
+        linked: bool,
+        node: &Node,
+        arrivals: &[u32],
+    ) -> Vec<Outcome> {
         let now = self.now(tick);
         let mut start = node.clone();
         match start.phase {
@@ -341,7 +380,7 @@ impl<'m> Explorer<'m> {
             }
             _ => {}
         }
-        if self.model.bystander {
+        if self.model.bystander && linked {
             start.negotiator.heard_from(now, BYSTANDER);
         }
         let can_crash = self.model.budget.crashes > 0 && start.phase != Phase::Beacon;
@@ -433,11 +472,12 @@ impl<'m> Explorer<'m> {
                     .filter(|&&(at, recipient, _)| at == tick && recipient == to)
                     .map(|&(_, _, message)| message)
                     .collect();
-                let key = (tick, index, state.nodes[index].clone(), arrivals);
+                let linked = tick >= state.links_up[index];
+                let key = (tick, index, linked, state.nodes[index].clone(), arrivals);
                 if let Some(outcomes) = self.outcome_cache.get(&key) {
                     return outcomes.clone();
                 }
-                let outcomes = self.outcomes(tick, index, &key.2, &key.3);
+                let outcomes = self.outcomes(tick, index, linked, &key.3, &key.4);
                 self.outcome_cache.insert(key, outcomes.clone());
                 outcomes
             })
@@ -504,8 +544,9 @@ impl<'m> Explorer<'m> {
                         .collect(),
                     _ => (0..nodes.len()).filter(|&to| to != from).collect(),
                 };
+                let linked = |to: usize| tick >= state.links_up[from].max(state.links_up[to]);
                 for to in recipients {
-                    if !nodes[to].phase.is_gone() {
+                    if !nodes[to].phase.is_gone() && linked(to) {
                         copies.push((u8::try_from(to).expect("a few stations"), message));
                     }
                 }
@@ -521,6 +562,7 @@ impl<'m> Explorer<'m> {
             nodes,
             in_flight,
             used,
+            links_up: state.links_up.clone(),
         };
         self.place_faults(next, &copies, out);
     }
@@ -690,6 +732,24 @@ impl<'m> Explorer<'m> {
     }
 }
 
+/// Every sequence of `length` values taken from `choices`.
+fn combinations(choices: &[u32], length: usize) -> Vec<Vec<u32>> {
+    let mut all = vec![Vec::new()];
+    for _ in 0..length {
+        all = all
+            .into_iter()
+            .flat_map(|prefix: Vec<u32>| {
+                choices.iter().map(move |&choice| {
+                    let mut next = prefix.clone();
+                    next.push(choice);
+                    next
+                })
+            })
+            .collect();
+    }
+    all
+}
+
 /// A 128-bit fingerprint of a state: two independently salted hashes. Among 10⁸ states the
 /// chance that two distinct ones collide is about 10⁻²².
 fn fingerprint(state: &State) -> u128 {
@@ -726,12 +786,14 @@ fn summary(message: &Message) -> String {
 fn explore(model: &Model) -> Report {
     let report = Explorer::new(model).run();
     println!(
-        "{} vehicles, {:?}, priorities {:?}, arrivals at ticks {:?}, budget {:?}: {} states, \
-         {} transitions, {} finished runs, last finish at tick {}, {:.1} s",
+        "{} vehicles, {:?}, priorities {:?}, arrivals at ticks {:?}, links up at ticks {:?}, \
+         budget {:?}: {} states, {} transitions, {} finished runs, last finish at tick {}, \
+         {:.1} s",
         model.vehicles,
         model.policy,
         model.priorities,
         model.arrivals,
+        model.links_up,
         model.budget,
         report.states,
         report.transitions,
@@ -902,4 +964,72 @@ fn with_no_one_else_heard_a_crashed_holder_blocks_the_others() {
         .violation
         .expect("the crashed holder's claim never lapses");
     assert_eq!(violation.property, Property::Progress);
+}
+
+/// Vehicles that start deaf: each one's links come up before the first tick, at tick 3 or
+/// at tick 12 (after the others have heard the site for a lease and may be granted).
+fn deaf_starts(vehicles: usize, policy: PolicyKind, budget: Faults) -> Model {
+    let mut model = Model::new(vehicles, policy, budget);
+    model.links_up = vec![0, 3, 12];
+    model
+}
+
+/// Under the priority rules; strong cooperation is the same search up to renaming the
+/// vehicles (the equal counts of the peer tests above).
+#[test]
+fn vehicles_that_start_deaf_stay_apart_and_cross_with_every_fault() {
+    let mut model = deaf_starts(2, PolicyKind::PriorityRules, ONE_OF_EACH);
+    model.priorities = vec![0, 1];
+    assert_holds(&model);
+}
+
+#[test]
+fn three_vehicles_one_deaf_or_late_stay_apart_and_cross() {
+    let mut model = deaf_starts(3, PolicyKind::PriorityRules, losses(1));
+    model.arrivals = vec![0];
+    model.priorities = vec![0, 1, 0];
+    assert_holds(&model);
+}
+
+#[test]
+fn vehicles_and_a_supervisor_that_start_deaf_stay_apart_and_cross() {
+    let mut model = deaf_starts(2, PolicyKind::Supervisor, losses(1));
+    model.priorities = vec![0, 1];
+    assert_holds(&model);
+}
+
+/// Without the rule, a vehicle that cannot hear yet takes the silence for consent: the
+/// search finds it inside together with one that could hear. (Links that come up by the
+/// end of the listen window, tick 3, are caught by the re-listen after a silence.)
+#[test]
+fn without_hearing_the_site_a_deaf_vehicle_enters_with_another() {
+    let mut model = simultaneous_pair(Faults::NONE);
+    model.links_up = vec![0, 5];
+    model.config.hearing = None;
+    let violation = explore(&model)
+        .violation
+        .expect("the deaf vehicle goes at once");
+    assert_eq!(violation.property, Property::Safety);
+}
+
+/// A vehicle alone on the site, hearing no one ever, goes after `alone_after` (10 s, 100
+/// ticks); without it, it waits for ever, a progress violation the search must find.
+#[test]
+fn a_vehicle_alone_crosses_after_alone_after_and_not_without_it() {
+    let mut model = Model::new(1, PolicyKind::PriorityRules, Faults::NONE);
+    model.bystander = false;
+    model.horizon = 150;
+    let report = assert_holds(&model);
+    assert!(report.last_tick > 100, "alone after 100 ticks: {report:?}");
+    model.config.alone_after = None;
+    let violation = explore(&model).violation.expect("it waits for ever");
+    assert_eq!(violation.property, Property::Progress);
+}
+
+/// Vehicles that hear only each other (no bystander, no fault) still cross.
+#[test]
+fn vehicles_that_hear_only_each_other_cross() {
+    let mut model = Model::new(2, PolicyKind::PriorityRules, Faults::NONE);
+    model.bystander = false;
+    assert_holds(&model);
 }

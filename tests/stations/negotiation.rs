@@ -60,9 +60,13 @@ async fn four_zenoh_peers_negotiate_one_intersection() {
     let ids = [1, 2, 3, 4];
     let stations = mesh(&ids, CodecId::Uper).await;
     let mut runtimes = Vec::new();
+    // A site that lists its vehicles: once all four are heard, none waits to hear the
+    // site for a lease, and the first grant waits only for the listen window.
+    let mut config = ServicesConfig::VEHICLE;
+    config.negotiation.roster = Some(ids.map(StationId).into());
     for station in &stations {
-        let core = Services::new(ServicesConfig::VEHICLE, station.id(), StationType::Iav)
-            .expect("a valid config");
+        let core =
+            Services::new(config.clone(), station.id(), StationType::Iav).expect("a valid config");
         runtimes.push(Runtime::start(station.clone(), core).expect("starts"));
     }
     let _ready = barrier(&stations).await;

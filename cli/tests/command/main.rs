@@ -9,3 +9,5 @@ mod faults;
 mod links;
 mod network;
 mod sim;
+mod startup;
+mod vehicles;

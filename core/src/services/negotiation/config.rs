@@ -1,7 +1,7 @@
 //! What a site's negotiation is configured with: its policy, its conflict table, its timers.
 
 use core::time::Duration;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use super::conflicts::ConflictTable;
 
@@ -49,11 +49,24 @@ pub struct NegotiationConfig {
     /// lease ran out, so a station cut off from everyone keeps waiting; `false`: it
     /// lapses at the end of its lease, whatever else is heard.
     pub lapse_needs_evidence: bool,
+    /// How long a station must have heard the site (other stations, with no silence of
+    /// two leases) before a request of its own may be granted, or a supervisor grant one;
+    /// `None`: at once, and a station that hears no one takes silence for consent
+    /// (docs/protocol.md, "Hearing the site").
+    pub hearing: Option<Duration>,
+    /// The stations of the site, where it knows them: once every one of them is heard,
+    /// the site is heard without waiting for `hearing`. A roster of this station alone
+    /// says it has the site to itself: its requests need no one.
+    pub roster: Option<BTreeSet<StationId>>,
+    /// A station that has heard no one at all this long after it started takes itself to
+    /// be alone on the site; `None`: it waits until it hears someone.
+    pub alone_after: Option<Duration>,
 }
 
 impl NegotiationConfig {
     /// `policy` with everything conflicting, 100 ms retransmission, a 300 ms listen
-    /// window, a 1 s lease, a watchdog of 3 intervals.
+    /// window, a 1 s lease, a watchdog of 3 intervals, grants only after hearing the site
+    /// for a lease, and alone after hearing no one for 10 s.
     pub const fn new(policy: Policy) -> Self {
         Self {
             policy,
@@ -66,7 +79,17 @@ impl NegotiationConfig {
             request_timeout: None,
             watchdog_periods: Some(3),
             lapse_needs_evidence: true,
+            hearing: Some(Duration::from_millis(1000)),
+            roster: None,
+            alone_after: Some(Duration::from_secs(10)),
         }
+    }
+
+    /// How long a station may hear no one and still hear the site: two leases, since every
+    /// station sends something at least once a lease (a CAM every second when it stands
+    /// still), and one copy may be lost.
+    pub fn deaf_after(&self) -> Duration {
+        self.lease.saturating_mul(2)
     }
 
     /// How long a station a grant rests on may be silent, if the watchdog is on.

@@ -100,15 +100,22 @@ impl Negotiator {
                 && other.is_live(now, &lapse)
                 && table.conflicts(&other.maneuver, &claim.maneuver)
         };
+        // A conflicting vehicle inside holds the zone whoever granted it: a supervisor
+        // that restarted does not know the grants it gave before.
         let held = self.grants.keys().any(|key| {
             self.claims
                 .get(key)
                 .is_some_and(|other| conflicting(key, other))
-        });
+        }) || self
+            .claims
+            .iter()
+            .any(|(key, other)| conflicting(key, other) && other.phase == ManeuverPhase::Crossing);
         if held {
             return (false, Some(AckReason::Holding));
         }
-        if now.since(claim.since) < self.config.listen_window {
+        // A supervisor that just started, or was cut off, may not know a grant it gave
+        // before: it grants only once it hears the site.
+        if now.since(claim.since) < self.config.listen_window || !self.hears_the_site(now) {
             return (false, Some(AckReason::Unspecified));
         }
         let first = self
@@ -136,7 +143,7 @@ impl Negotiator {
     pub(super) fn hear(&mut self, now: Timestamp, station: StationId) {
         let heard = self.heard.entry(station).or_insert(now);
         *heard = (*heard).max(now);
-        self.heard_anyone(now);
+        self.heard_anyone(now, station);
     }
 
     /// A message of another station other than an MCM or ACK_MCM (a CAM, say) heard at
@@ -146,7 +153,7 @@ impl Negotiator {
     pub fn heard_from(&mut self, now: Timestamp, station: StationId) {
         self.advance(now);
         if station != self.station_id {
-            self.heard_anyone(now);
+            self.heard_anyone(now, station);
             self.evaluate(now);
         }
     }
@@ -155,11 +162,10 @@ impl Negotiator {
     /// waiting request listens a whole window again. The first message back may come
     /// from a bystander, before the refresh of a holder that is still there: the claim
     /// would lapse on it, and the request be granted, while the holder goes on.
-    pub(super) fn heard_anyone(&mut self, now: Timestamp) {
-        let deaf = self
-            .lapse
-            .note(now)
-            .is_none_or(|silence| silence > self.config.listen_window);
+    pub(super) fn heard_anyone(&mut self, now: Timestamp, station: StationId) {
+        let silence = self.lapse.note(now);
+        self.note_hearing(now, station, silence);
+        let deaf = silence.is_none_or(|silence| silence > self.config.listen_window);
         if deaf
             && self.lapse.needs_evidence
             && let Some(own) = self.own.as_mut()
@@ -248,6 +254,7 @@ impl Negotiator {
             self.own.is_some() && now > self.now && now.since(self.now) >= limit
         });
         self.now = self.now.max(now);
+        self.hearing.started.get_or_insert(now);
         if !stalled {
             return;
         }
@@ -298,6 +305,7 @@ impl Negotiator {
         };
         if own.status != Status::Waiting
             || now.since(own.listening_since) < self.config.listen_window
+            || (self.own_grant_needs_hearing() && !self.hears_the_site(now))
         {
             return;
         }
@@ -309,9 +317,18 @@ impl Negotiator {
         };
         // Who must have accepted: the grant rests on them. Looked at on every message
         // heard while waiting, so the set is collected only for a grant.
+        // An accept counts while its station is heard: the watchdog would take a grant
+        // resting on a silent one straight back (a router gone after it was given, say).
+        let heard = |station: StationId| {
+            self.config.silence_limit().is_none_or(|limit| {
+                self.heard
+                    .get(&station)
+                    .is_some_and(|&at| now.since(at) < limit)
+            })
+        };
         let accepted_by_all = self
             .grantors(&own.request.maneuver, now)
-            .all(|station| own.answers.get(&station) == Some(&true));
+            .all(|station| own.answers.get(&station) == Some(&true) && heard(station));
         // A promise holds while the request it was given to is still claimed.
         let promised = own.promises.iter().any(|(station, request_id)| {
             live(*station).is_some_and(|claim| claim.request_id == *request_id)

@@ -8,7 +8,9 @@
 //!   `lease`) conflicts with its maneuver;
 //! - under the **supervisor** policy, the intersection's supervisor (a BEACON) alone.
 //!
-//! It also waits a `listen_window` after its first REQUEST, so that contenders are heard.
+//! It also waits a `listen_window` after its first REQUEST, so that contenders are heard,
+//! and it must hear the site: a station that hears no one (its links not up yet) knows no
+//! claim, and would take that silence for consent (`hearing`, `roster`, `alone_after`).
 //! A grant rests on the stations that gave it. Until the vehicle is committed (it can no
 //! longer stop before the zone, [`Negotiator::commit`]), a **watchdog** takes the grant back
 //! when one of them has not been heard for `watchdog_periods` retransmit intervals: the
@@ -31,6 +33,7 @@ mod claims;
 mod config;
 mod conflicts;
 mod decide;
+mod hearing;
 #[cfg(test)]
 mod tests;
 
@@ -164,6 +167,8 @@ pub struct Negotiator {
     heard: BTreeMap<StationId, Timestamp>,
     /// When silent claims lapse.
     lapse: Lapse,
+    /// Whether this station hears the site, for grants that rest on silence.
+    hearing: hearing::Hearing,
     /// As a supervisor: the requests granted, per intersection, until their claims end.
     grants: BTreeMap<(IntersectionId, StationId), RequestId>,
     outbox: VecDeque<Message>,
@@ -197,6 +202,7 @@ impl Negotiator {
             claims: BTreeMap::new(),
             heard: BTreeMap::new(),
             lapse,
+            hearing: hearing::Hearing::default(),
             grants: BTreeMap::new(),
             outbox: VecDeque::new(),
             events: VecDeque::new(),
@@ -443,7 +449,16 @@ impl Negotiator {
                     .filter(|&runs_out| runs_out > self.now)
                     .min()
             });
-        [own, ending, watchdog, lapse].into_iter().flatten().min()
+        // The moment it comes to hear the site may grant its waiting request.
+        let hearing = self
+            .own
+            .as_ref()
+            .filter(|own| own.status == Status::Waiting && self.own_grant_needs_hearing())
+            .and_then(|_| self.hearing_wakeup(self.now));
+        [own, ending, watchdog, lapse, hearing]
+            .into_iter()
+            .flatten()
+            .min()
     }
 
     /// Where this station's own request is.

@@ -36,7 +36,20 @@ fn tick(node: &mut Negotiator, span: core::ops::RangeInclusive<u64>) {
     }
 }
 
+/// A station of these tests, which are about stations that hear each other: one whose
+/// configuration names no roster knows itself alone (and is granted without waiting to
+/// hear the site); the stations of a [`Site`] know each other (hearing.rs has the tests of
+/// stations that must first hear the site).
 fn negotiator(id: u32, config: &NegotiationConfig) -> Negotiator {
+    let mut config = config.clone();
+    config
+        .roster
+        .get_or_insert_with(|| BTreeSet::from([StationId(id)]));
+    unlisted(id, &config)
+}
+
+/// A station with `config` as it is.
+fn unlisted(id: u32, config: &NegotiationConfig) -> Negotiator {
     let here = Position::from_metres(Point2::new(f64::from(id), 0.0)).unwrap();
     let station_type = if StationId(id) == BEACON {
         StationType::Beacon
@@ -66,14 +79,25 @@ struct Site {
     bystander: Option<StationId>,
     /// The network between the nodes is down: what they send is lost.
     cut: bool,
+    /// When each node's links come up: before, it hears no one (the bystander neither) and
+    /// no one hears it.
+    links_up: Vec<u64>,
+    /// Pairs of nodes whose link between them comes up later, and when.
+    pair_up: Vec<((usize, usize), u64)>,
+    /// How long a vehicle stays inside.
+    inside_ms: u64,
     lose: fn(&Message) -> bool,
     events: Vec<Vec<NegotiationEvent>>,
 }
 
 impl Site {
     fn new(ids: &[u32], config: &NegotiationConfig) -> Self {
+        let mut config = config.clone();
+        config
+            .roster
+            .get_or_insert_with(|| ids.iter().map(|&id| StationId(id)).collect());
         Self {
-            nodes: ids.iter().map(|&id| negotiator(id, config)).collect(),
+            nodes: ids.iter().map(|&id| negotiator(id, &config)).collect(),
             in_flight: Vec::new(),
             link: Link::perfect(),
             now: 0,
@@ -82,6 +106,9 @@ impl Site {
             held: vec![false; ids.len()],
             bystander: None,
             cut: false,
+            links_up: vec![0; ids.len()],
+            pair_up: Vec::new(),
+            inside_ms: 500,
             lose: |_| false,
             events: vec![Vec::new(); ids.len()],
         }
@@ -99,6 +126,9 @@ impl Site {
                 continue;
             }
             for to in (0..self.nodes.len()).filter(|&to| to != node) {
+                if !self.linked(node, to) {
+                    continue;
+                }
                 if let Some(delay) = self.link.delay() {
                     self.in_flight.push((self.now + delay, to, message.clone()));
                 }
@@ -107,6 +137,17 @@ impl Site {
         while let Some(event) = self.nodes[node].poll_event() {
             self.events[node].push(event);
         }
+    }
+
+    /// Whether `from` and `to` hear each other now.
+    fn linked(&self, from: usize, to: usize) -> bool {
+        let up = self.links_up[from].max(self.links_up[to]);
+        let pair = self
+            .pair_up
+            .iter()
+            .filter(|((a, b), _)| (*a, *b) == (from, to) || (*b, *a) == (from, to))
+            .map(|(_, at)| *at);
+        self.now >= pair.fold(up, u64::max)
     }
 
     fn run_until(&mut self, until: u64) {
@@ -136,6 +177,7 @@ impl Site {
                 }
                 if let Some(bystander) = self.bystander
                     && self.now.is_multiple_of(100)
+                    && self.now >= self.links_up[node]
                 {
                     self.nodes[node].heard_from(now, bystander);
                 }
@@ -146,7 +188,7 @@ impl Site {
         }
     }
 
-    /// The vehicle's side: enter when granted, leave 500 ms later.
+    /// The vehicle's side: enter when granted, leave `inside_ms` later.
     fn drive(&mut self, node: usize) {
         let now = ms(self.now);
         match self.nodes[node].status() {
@@ -156,7 +198,7 @@ impl Site {
             }
             Status::Crossing => {
                 let (entered, _) = *self.inside[node].last().unwrap();
-                if self.now >= entered + 500 {
+                if self.now >= entered + self.inside_ms {
                     self.nodes[node].exited(now).unwrap();
                     self.inside[node].last_mut().unwrap().1 = Some(self.now);
                 }
@@ -546,5 +588,7 @@ fn the_cleared_copies_of_one_intersection_outlive_a_request_at_the_next() {
     assert_eq!(cleared, 3, "all of intersection 1's CLEARED copies");
 }
 
+/// Stations that must first hear the site: deaf at the start, alone, with a roster.
+mod hearing;
 /// The watchdog, and stations that fall silent, freeze, crash or are cut off.
 mod watchdog;

@@ -175,23 +175,26 @@ fn a_grant_given_across_a_partition_yields_to_a_conflicting_vehicle_inside() {
         ask(1, Direction::Straight, 1),
     ];
     site.held = vec![true, true];
-    site.lose = |_| true; // a partition: each is granted alone (case 2 of the guarantee)
+    // A partition between the two, each hearing the rest of the site (a beacon): after
+    // hearing it for a lease, each is granted alone (case 2 of the guarantee).
+    site.bystander = Some(BYSTANDER);
+    site.lose = |_| true;
     site.request(0, requests[0]);
     site.request(1, requests[1]);
-    site.run_until(500);
+    site.run_until(1_500);
     assert!(site.nodes.iter().all(|n| n.status() == Status::Granted));
     site.held[0] = false;
-    site.run_until(520);
+    site.run_until(1_520);
     assert_eq!(site.nodes[0].status(), Status::Crossing);
     site.lose = |_| false; // healed
-    site.run_until(700);
+    site.run_until(1_700);
     assert_eq!(site.nodes[1].status(), Status::Waiting);
     assert_eq!(
         revocations(&site.events[1]),
         [Revocation::Inside(StationId(1))]
     );
     site.held[1] = false;
-    site.run_until(3_000);
+    site.run_until(4_000);
     let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
     assert_eq!(order, [0, 1]);
     site.assert_exclusive(&requests, &ConflictTable::All);
@@ -217,11 +220,12 @@ fn a_station_that_hears_no_one_keeps_a_silent_claim_and_waits() {
         "no evidence: it waits"
     );
     // Another station is heard: reception works, so station 1's silence means it is gone,
-    // once a listen window has let a refresh of station 1 come in, had it been there.
+    // once station 2 has heard the site again for a lease (its links may come back one
+    // by one), which lets a refresh of station 1 come in, had it been there.
     site.bystander = Some(BYSTANDER);
-    site.run_until(5_200);
+    site.run_until(5_900);
     assert_eq!(site.nodes[1].status(), Status::Waiting, "it listens again");
-    site.run_until(5_400);
+    site.run_until(6_300);
     assert_eq!(site.nodes[1].status(), Status::Crossing);
     // The control: without the rule, the claim lapses a lease after the crash.
     let config = NegotiationConfig {
@@ -259,30 +263,34 @@ fn a_holder_heard_by_other_messages_but_no_longer_claiming_lapses() {
 
 #[test]
 fn after_an_outage_a_waiting_station_listens_again_before_a_claim_lapses() {
-    // Station 1 holds its grant before the zone and station 2 waits; the network is down
-    // for 3 s, the bystander cut off too. When it comes back, the bystander is heard
-    // 50 ms before station 1's refreshes get through: station 1's claim, silent for 3 s,
-    // would lapse on it, yet station 1 is there and granted.
-    let (mut site, requests) = one_held_one_waiting(&NegotiationConfig::default(), true);
-    site.cut = true;
-    site.bystander = None;
-    site.run_until(3_600);
-    assert_eq!(site.nodes[1].status(), Status::Waiting, "cut off, it waits");
-    site.bystander = Some(BYSTANDER);
-    site.run_until(3_650);
-    site.cut = false;
-    site.run_until(5_000);
-    assert_eq!(site.nodes[0].status(), Status::Granted, "it kept its grant");
-    assert_eq!(
-        site.nodes[1].status(),
-        Status::Waiting,
-        "it heard station 1 again"
-    );
-    site.held[0] = false;
-    site.run_until(7_000);
-    let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
-    assert_eq!(order, [0, 1]);
-    site.assert_exclusive(&requests, &ConflictTable::All);
+    // Station 1 holds its grant before the zone and station 2 waits; the network is down,
+    // the bystander cut off too. When it comes back, the bystander is heard 50 ms before
+    // station 1's refreshes get through: station 1's claim, silent past its lease, would
+    // lapse on it, yet station 1 is there and granted. After 1.5 s, station 2 still hears
+    // the site (no silence of two leases): only the re-listen keeps it waiting; after 3 s
+    // it must also hear the site again for a lease.
+    for outage_end in [2_100, 3_600] {
+        let (mut site, requests) = one_held_one_waiting(&NegotiationConfig::default(), true);
+        site.cut = true;
+        site.bystander = None;
+        site.run_until(outage_end);
+        assert_eq!(site.nodes[1].status(), Status::Waiting, "cut off, it waits");
+        site.bystander = Some(BYSTANDER);
+        site.run_until(outage_end + 50);
+        site.cut = false;
+        site.run_until(outage_end + 1_400);
+        assert_eq!(site.nodes[0].status(), Status::Granted, "it kept its grant");
+        assert_eq!(
+            site.nodes[1].status(),
+            Status::Waiting,
+            "{outage_end}: it heard station 1 again"
+        );
+        site.held[0] = false;
+        site.run_until(outage_end + 3_400);
+        let order: Vec<usize> = site.crossings().iter().map(|c| c.0).collect();
+        assert_eq!(order, [0, 1]);
+        site.assert_exclusive(&requests, &ConflictTable::All);
+    }
 }
 
 #[test]
