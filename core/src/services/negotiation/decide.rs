@@ -315,8 +315,6 @@ impl Negotiator {
                 .get(&(intersection, station))
                 .filter(|claim| claim.is_live(now, &self.lapse))
         };
-        // Who must have accepted: the grant rests on them. Looked at on every message
-        // heard while waiting, so the set is collected only for a grant.
         // An accept counts while its station is heard: the watchdog would take a grant
         // resting on a silent one straight back (a router gone after it was given, say).
         let heard = |station: StationId| {
@@ -326,6 +324,8 @@ impl Negotiator {
                     .is_some_and(|&at| now.since(at) < limit)
             })
         };
+        // Who must have accepted: the grant rests on them. Looked at on every message
+        // heard while waiting, so the set is collected only for a grant.
         let accepted_by_all = self
             .grantors(&own.request.maneuver, now)
             .all(|station| own.answers.get(&station) == Some(&true) && heard(station));
