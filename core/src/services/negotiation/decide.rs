@@ -106,10 +106,9 @@ impl Negotiator {
             self.claims
                 .get(key)
                 .is_some_and(|other| conflicting(key, other))
-        }) || self
-            .claims
-            .iter()
-            .any(|(key, other)| conflicting(key, other) && other.phase == ManeuverPhase::Crossing);
+        }) || self.claims_at(intersection).any(|(station, other)| {
+            conflicting(&(intersection, station), other) && other.phase == ManeuverPhase::Crossing
+        });
         if held {
             return (false, Some(AckReason::Holding));
         }

@@ -3,6 +3,7 @@
 //! knows none: without this rule it would take that silence for consent and go
 //! (docs/protocol.md, "Hearing the site").
 
+use core::time::Duration;
 use std::collections::BTreeMap;
 
 use super::{Negotiator, Policy};
@@ -16,7 +17,7 @@ pub(super) struct Hearing {
     /// Its first input: when it started.
     pub(super) started: Option<Timestamp>,
     /// Since when it has heard other stations with no silence longer than
-    /// `deaf_after`; `None` before it heard anyone.
+    /// `deaf_after`; `None` before it heard anyone (and so while `Lapse::last_heard` is).
     pub(super) since: Option<Timestamp>,
     /// When each station of the roster was last heard (kept only with a roster).
     pub(super) present: BTreeMap<StationId, Timestamp>,
@@ -28,7 +29,7 @@ impl Negotiator {
         &mut self,
         now: Timestamp,
         station: StationId,
-        silence: Option<core::time::Duration>,
+        silence: Option<Duration>,
     ) {
         if silence.is_none_or(|silence| silence > self.config.deaf_after()) {
             self.hearing.since = Some(now);
@@ -69,13 +70,21 @@ impl Negotiator {
         {
             return true;
         }
-        match (self.lapse.last_heard, self.hearing.since) {
-            (Some(last), Some(since)) => recent(last) && now.since(since) >= hearing,
-            _ => self
+        // Heard before: the stretch of hearing must still be going on.
+        let hearing_now = self.lapse.last_heard.is_none_or(recent);
+        hearing_now && self.heard_by(hearing).is_some_and(|at| now >= at)
+    }
+
+    /// When time alone makes the site heard: `hearing` into the current stretch of
+    /// hearing, or `alone_after` after the start if no one was ever heard.
+    fn heard_by(&self, hearing: Duration) -> Option<Timestamp> {
+        match self.hearing.since {
+            Some(since) => Some(since.plus(hearing)),
+            None => self
                 .config
                 .alone_after
                 .zip(self.hearing.started)
-                .is_some_and(|(after, started)| now.since(started) >= after),
+                .map(|(after, started)| started.plus(after)),
         }
     }
 
@@ -92,13 +101,6 @@ impl Negotiator {
         if self.hears_the_site(now) {
             return None;
         }
-        match (self.lapse.last_heard, self.hearing.since) {
-            (Some(_), Some(since)) => Some(since.plus(hearing)).filter(|&at| at > now),
-            _ => self
-                .config
-                .alone_after
-                .zip(self.hearing.started)
-                .map(|(after, started)| started.plus(after)),
-        }
+        self.heard_by(hearing).filter(|&at| at > now)
     }
 }
