@@ -41,7 +41,7 @@ use coop_core::position::Position;
 use coop_core::services::cp::Detection;
 use coop_core::services::den::{DenError, EventReport};
 use coop_core::services::negotiation::{CrossingRequest, NegotiationError};
-use coop_core::services::{Advice, ScanError, ServiceEvent, Services};
+use coop_core::services::{Advice, Clearance, ScanError, ServiceEvent, Services};
 use coop_core::units::Timestamp;
 use tokio::sync::{Notify, mpsc, oneshot};
 
@@ -261,6 +261,12 @@ impl Runtime {
     /// What the vehicle is advised to do now.
     pub fn advice(&self) -> Advice {
         self.shared.lock().advice()
+    }
+
+    /// Whether the vehicle may enter the intersection ahead now: granted, and its own
+    /// sensors see the zone clear (the last defence, [`Services::clearance`]).
+    pub fn clearance(&self) -> Clearance {
+        self.shared.lock().clearance()
     }
 
     /// Any other input to the services (see their `handle_*` methods), at the

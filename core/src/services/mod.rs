@@ -7,19 +7,23 @@
 //!   collision risks of what is too close.
 //! - [`den`]: the DENM event service: triggering, repeating and ending own events, and the
 //!   table of events heard from others.
+//! - [`guard`]: the last defence: a granted vehicle keeps out of a zone its own sensors
+//!   see taken.
 //! - [`ldm`]: the local dynamic map of what a station knows of the others.
 //! - [`negotiation`]: who crosses an intersection first, over MCM and ACK_MCM.
 //!
 //! [`Services`] owns one of each and wires them: a collision risk the CP service finds
 //! becomes a DENM event of the DEN service; the DEN table's changes update the map; the map
-//! and the risks decide what the vehicle is advised to do ([`Advice`]). See the crate docs
-//! for the drive loop.
+//! and the risks decide what the vehicle is advised to do ([`Advice`]); the grant and the
+//! guard decide whether it may enter the intersection ahead ([`Clearance`]). See the crate
+//! docs for the drive loop.
 
 pub mod ca;
 pub mod cp;
 pub mod den;
 #[cfg(test)]
 mod fixtures;
+pub mod guard;
 pub mod ldm;
 pub mod negotiation;
 
@@ -30,6 +34,8 @@ use self::cp::{CpConfig, CpConfigError, CpService, Detection, DetectionRefused, 
 use self::den::{
     DenConfig, DenConfigError, DenError, DenEvent, DenService, DenmRefused, EventReport,
 };
+pub use self::guard::Clearance;
+use self::guard::{GuardConfig, GuardConfigError, ZoneGuard};
 use self::ldm::{Ldm, LdmChange, LdmConfig};
 use self::negotiation::{
     CrossingRequest, NegotiationConfig, NegotiationConfigError, NegotiationError, NegotiationEvent,
@@ -56,6 +62,8 @@ pub struct ServicesConfig {
     pub ldm: LdmConfig,
     /// How intersections are negotiated (the site's policy and conflict tables).
     pub negotiation: NegotiationConfig,
+    /// The intersections' zones, for the last defence.
+    pub guard: GuardConfig,
     /// An active event this close (metres) to the station advises it to slow down.
     pub slow_radius: f64,
 }
@@ -68,6 +76,7 @@ impl ServicesConfig {
         cp: CpConfig::VEHICLE,
         ldm: LdmConfig::DEFAULT,
         negotiation: NegotiationConfig::new(Policy::PriorityRules),
+        guard: GuardConfig::DEFAULT,
         slow_radius: 5.0,
     };
 
@@ -78,6 +87,7 @@ impl ServicesConfig {
         cp: CpConfig::BEACON,
         ldm: LdmConfig::DEFAULT,
         negotiation: NegotiationConfig::new(Policy::PriorityRules),
+        guard: GuardConfig::DEFAULT,
         slow_radius: 5.0,
     };
 }
@@ -103,6 +113,9 @@ pub enum ServicesConfigError {
     /// The negotiation's part.
     #[error(transparent)]
     Negotiation(#[from] NegotiationConfigError),
+    /// The guard's part.
+    #[error(transparent)]
+    Guard(#[from] GuardConfigError),
     /// The slow radius is not a distance.
     #[error("slow radius {0}: a positive number of metres, or zero")]
     SlowRadius(f64),
@@ -141,6 +154,8 @@ pub enum ServiceEvent {
     Ldm(LdmChange),
     /// The intersection negotiation moved on: wait before the stop line, go, or done.
     Negotiation(NegotiationEvent),
+    /// Whether the vehicle may enter the intersection ahead changed.
+    Clearance(Clearance),
 }
 
 /// Why a scan cannot be used.
@@ -173,10 +188,12 @@ pub struct Services {
     cp: CpService,
     ldm: Ldm,
     negotiator: Negotiator,
+    guard: ZoneGuard,
     pose: Option<(Position, Option<Motion>)>,
     /// The DENM event raised for each object at risk.
     risk_events: BTreeMap<TrackId, ActionId>,
     advice: Advice,
+    clearance: Clearance,
     outbox: VecDeque<Outgoing>,
     events: VecDeque<ServiceEvent>,
     refusals: Refusals,
@@ -205,11 +222,13 @@ impl Services {
                 station_type,
                 origin,
             )?,
+            guard: ZoneGuard::new(config.guard.clone())?,
             config,
             station_id,
             pose: None,
             risk_events: BTreeMap::new(),
             advice: Advice::Proceed,
+            clearance: Clearance::Wait,
             outbox: VecDeque::new(),
             events: VecDeque::new(),
             refusals: Refusals::default(),
@@ -242,6 +261,7 @@ impl Services {
         let (position, motion) = self.pose.ok_or(ScanError::NoPose)?;
         let heading = motion.map(|m| m.heading.radians());
         let result = self.cp.handle_scan(now, position, heading, detections);
+        self.guard.handle_scan(position, detections);
         if let Err(refused) = &result {
             self.refusals.detections += refused.skipped as u64;
         }
@@ -406,6 +426,12 @@ impl Services {
         self.advice
     }
 
+    /// Whether the vehicle may enter the intersection ahead now: granted, and (until it is
+    /// committed) its last scan sees no vehicle in the zone or driving into it.
+    pub fn clearance(&self) -> Clearance {
+        self.clearance
+    }
+
     /// What the station knows of the others.
     pub fn ldm(&self) -> &Ldm {
         &self.ldm
@@ -414,6 +440,11 @@ impl Services {
     /// The DEN service: own events and the table of others'.
     pub fn den(&self) -> &DenService {
         &self.den
+    }
+
+    /// The intersection negotiation: claims heard, and a supervisor's grants.
+    pub fn negotiator(&self) -> &Negotiator {
+        &self.negotiator
     }
 
     /// The CP service: the objects at risk.
@@ -459,6 +490,27 @@ impl Services {
         if advice != self.advice {
             self.advice = advice;
             self.events.push_back(ServiceEvent::Advice(advice));
+        }
+        let clearance = self.clear(now);
+        if clearance != self.clearance {
+            self.clearance = clearance;
+            self.events.push_back(ServiceEvent::Clearance(clearance));
+        }
+    }
+
+    /// The grant, unless the guard holds it: only an uncommitted grant is held.
+    fn clear(&self, now: Timestamp) -> Clearance {
+        let Some((intersection, _)) = self.negotiator.current_request() else {
+            return Clearance::Wait;
+        };
+        match self.negotiator.status() {
+            Status::Crossing => Clearance::Go,
+            Status::Granted if self.negotiator.is_committed() => Clearance::Go,
+            Status::Granted => self
+                .guard
+                .taken(intersection, self.station_id, &self.ldm, now)
+                .map_or(Clearance::Go, Clearance::Taken),
+            Status::Idle | Status::Waiting => Clearance::Wait,
         }
     }
 

@@ -18,7 +18,7 @@ use coop::ids::{IntersectionId, TaskPriority, TrackId, Urgency};
 use coop::services::cp::Detection;
 use coop::services::den::{EventChange, EventReport};
 use coop::services::negotiation::{CrossingRequest, NegotiationEvent, Status};
-use coop::services::{Advice, ServiceEvent};
+use coop::services::{Advice, Clearance, ServiceEvent, Services};
 use coop::units::{Distance, Eta, InformationQuality, ValidityDuration};
 use nalgebra::Point2;
 
@@ -96,10 +96,6 @@ pub(super) struct Driver {
 
 /// How long a robot waits at its stop line before it asks again, more urgently, s.
 const URGENCY_STEP: f64 = 5.0;
-
-/// How far outside a conflict zone a robot driving towards it counts as racing into it, m:
-/// less than the stop line's 0.3 m, so that one coming to wait at its line does not count.
-const RACE_DISTANCE: f64 = 0.2;
 
 /// How fast a granted robot may drive in the last `APPROACH_DISTANCE` before its zone, m/s.
 const APPROACH_SPEED: f64 = 1.0;
@@ -358,7 +354,7 @@ impl Driver {
         priority: u8,
         step: &mut Step<'_, impl Fleet>,
     ) -> Command {
-        let mut command = self.cross(robot, seen, priority, step);
+        let mut command = self.cross(robot, priority, step);
         // Crossing over to the other lane (turning round), slowly, so that it can stop
         // short of that lane for as long as it has not reached it: it goes on only while
         // no robot is near where it joins the lane, nor coming up the lane.
@@ -403,13 +399,7 @@ impl Driver {
         command
     }
 
-    fn cross(
-        &mut self,
-        robot: &Robot,
-        seen: &[Detection],
-        priority: u8,
-        step: &mut Step<'_, impl Fleet>,
-    ) -> Command {
+    fn cross(&mut self, robot: &Robot, priority: u8, step: &mut Step<'_, impl Fleet>) -> Command {
         let (policy, dt, fleet) = (step.policy, step.dt, &mut *step.fleet);
         let along = robot.motion.along;
         let Some(&crossing) = robot.path.crossings().get(self.crossing) else {
@@ -506,36 +496,14 @@ impl Driver {
         // Committed once per grant (a grant given back and given again commits again).
         self.committed &= status == Status::Granted;
         // The last defence when loss hid a contender from the negotiation (case 2 of the
-        // guarantee, docs/protocol.md): while it can still stop before the zone, a grant does
-        // not take a robot into a zone its lidar sees another robot in, nor race one it
-        // sees driving into the zone; of two that race, the higher track id gives way.
-        let occupied = || {
-            let here = robot.path.pose(along).0;
-            let Some(zone) = step
-                .map
-                .intersections()
-                .iter()
-                .find(|i| i.id == crossing.maneuver.id_intersection)
-            else {
-                return false;
-            };
-            let centre = step.map.waypoint(zone.node);
-            seen.iter()
-                .filter(|d| d.class == ObjectClass::Iav)
-                .any(|d| {
-                    let at = here + d.offset - centre;
-                    let inside = at.x.abs() <= zone.radius && at.y.abs() <= zone.radius;
-                    let reach = zone.radius + RACE_DISTANCE;
-                    let heading = nalgebra::Vector2::new(d.yaw.cos(), d.yaw.sin());
-                    let racing = at.x.abs() <= reach
-                        && at.y.abs() <= reach
-                        && d.speed > STILL
-                        && heading.dot(&-at) > 0.0
-                        && d.track_id < robot.track_id;
-                    inside || racing
-                })
-        };
-        if status == Status::Granted && !self.committed && occupied() {
+        // guarantee, docs/protocol.md): the station's guard holds a grant not yet committed
+        // while the lidar sees the zone taken.
+        if status == Status::Granted
+            && matches!(
+                fleet.look(self.station, Services::clearance),
+                Clearance::Taken(_)
+            )
+        {
             step.report.held_at_occupied_zone += 1;
             return Command {
                 hold_at: Some(crossing.stop_line),

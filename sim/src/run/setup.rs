@@ -16,6 +16,7 @@ use coop::position::Position;
 use coop::random::SplitMix64;
 use coop::security::{Freshness, Member, Roster, SigningKey};
 use coop::services::ServicesConfig;
+use coop::services::guard::{GuardConfig, Zone};
 use coop::services::negotiation::{NegotiationConfig, Policy};
 use coop::units::{Acceleration, Heading, Speed, YawRate};
 use coop::{MessageKind, Motion, Scope, Selection};
@@ -148,8 +149,24 @@ pub(super) fn station_config(scenario: &Scenario, policy: SimPolicy) -> Services
                 .collect::<BTreeMap<_, _>>(),
         ),
     };
+    let zones = scenario
+        .map
+        .intersections()
+        .iter()
+        .map(|intersection| {
+            let zone = Zone {
+                centre: scenario.map.waypoint(intersection.node),
+                half_size: intersection.radius,
+            };
+            (intersection.id, zone)
+        })
+        .collect();
     ServicesConfig {
         negotiation: NegotiationConfig::new(negotiation),
+        guard: GuardConfig {
+            zones,
+            ..GuardConfig::DEFAULT
+        },
         ..ServicesConfig::VEHICLE
     }
 }

@@ -466,6 +466,11 @@ impl Negotiator {
         self.own.as_ref().map_or(Status::Idle, |own| own.status)
     }
 
+    /// Whether the grant is committed: the vehicle can no longer stop before the zone.
+    pub fn is_committed(&self) -> bool {
+        self.own.as_ref().is_some_and(|own| own.committed)
+    }
+
     /// The current request's intersection and id, if any.
     pub fn current_request(&self) -> Option<(IntersectionId, RequestId)> {
         self.own

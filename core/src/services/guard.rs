@@ -1,0 +1,241 @@
+//! The last defence: a granted vehicle does not drive into a conflict zone its own sensors
+//! see another vehicle in, nor race one they see driving into it.
+//!
+//! The negotiation keeps conflicting vehicles apart as long as its messages get through
+//! (docs/protocol.md, "Guarantee"). When loss hides a contender, two can be granted at
+//! once; within the sensors' reach, this is what keeps them apart then. It holds only a
+//! grant not yet committed: once the vehicle can no longer stop before the zone, stopping
+//! is not the safe choice. It changes nothing on the wire: the grant is kept, and the
+//! vehicle enters as soon as the zone is clear.
+//!
+//! Of two vehicles racing into one zone, the one with the higher station id gives way, so
+//! that they do not both wait and then both go again. A vehicle the sensors see but the
+//! map cannot name (no station's CAM puts it there, or more than one's) is always given
+//! way to.
+//!
+//! It needs the zone of each intersection ([`GuardConfig::zones`]); at an intersection
+//! whose zone it does not know, it says [`Clearance::Go`] whenever the grant does.
+
+use std::collections::BTreeMap;
+
+use nalgebra::{Point2, Vector2};
+
+use crate::codes::ObjectClass;
+use crate::ids::{IntersectionId, StationId, TrackId};
+use crate::position::Position;
+use crate::services::cp::Detection;
+use crate::services::ldm::Ldm;
+use crate::units::Timestamp;
+
+/// How finely a station's own position is known ([`Position`] rounds to millimetres).
+const POSE_RESOLUTION: f64 = 1e-3;
+
+/// An intersection's conflict zone: a square along the site axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Zone {
+    /// Its centre on the site (metres).
+    pub centre: Point2<f64>,
+    /// Half its side (metres).
+    pub half_size: f64,
+}
+
+impl Zone {
+    /// Whether `point` lies in the zone grown by `margin` metres on every side. A pose is
+    /// known to the millimetre: a point that close to the edge counts as inside.
+    fn holds(&self, point: Point2<f64>, margin: f64) -> bool {
+        let at = point - self.centre;
+        let reach = self.half_size + margin + POSE_RESOLUTION;
+        at.x.abs() <= reach && at.y.abs() <= reach
+    }
+}
+
+/// Where the zones are and what counts as driving into one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuardConfig {
+    /// The conflict zone of each intersection the vehicle may cross.
+    pub zones: BTreeMap<IntersectionId, Zone>,
+    /// How far outside a zone (metres) a vehicle driving towards it counts as driving
+    /// into it: less than from a stop line to its zone, so that one coming to wait at its
+    /// line does not count.
+    pub race_margin: f64,
+    /// Below this speed (m/s) a vehicle stands: it is not driving in.
+    pub moving_speed: f64,
+    /// How far (metres) a detection may be from where a station's last CAM, moved on by
+    /// its motion since, puts it, and still be that station.
+    pub match_distance: f64,
+}
+
+impl GuardConfig {
+    /// No zones yet (the site gives them); a 0.2 m race margin, 0.05 m/s standing, and
+    /// detections matched to CAMs within 1 m.
+    pub const DEFAULT: Self = Self {
+        zones: BTreeMap::new(),
+        race_margin: 0.2,
+        moving_speed: 0.05,
+        match_distance: 1.0,
+    };
+
+    /// Checks every distance and speed.
+    ///
+    /// # Errors
+    /// [`GuardConfigError`] naming the first value that is negative or not finite.
+    pub fn validate(&self) -> Result<(), GuardConfigError> {
+        let values = [
+            ("race margin", self.race_margin),
+            ("moving speed", self.moving_speed),
+            ("match distance", self.match_distance),
+        ];
+        let zones = self
+            .zones
+            .values()
+            .map(|zone| ("zone half size", zone.half_size));
+        let centres = self.zones.values().flat_map(|zone| {
+            [
+                ("zone centre", zone.centre.x),
+                ("zone centre", zone.centre.y),
+            ]
+        });
+        for (name, value) in values.into_iter().chain(zones) {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(GuardConfigError { name, value });
+            }
+        }
+        for (name, value) in centres {
+            if !value.is_finite() {
+                return Err(GuardConfigError { name, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Default for GuardConfig {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// A [`GuardConfig`] value that cannot be right.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("guard {name} {value}: a finite number, not negative")]
+pub struct GuardConfigError {
+    /// Which value.
+    pub name: &'static str,
+    /// What it was.
+    pub value: f64,
+}
+
+/// Whether the vehicle may enter the intersection ahead now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Clearance {
+    /// No grant to use: stay before the stop line.
+    #[default]
+    Wait,
+    /// Granted (or committed, or inside), and nothing the sensors see is in the way.
+    Go,
+    /// Granted, but the sensors see this track in the zone or driving into it: stay before
+    /// the stop line. The grant is kept.
+    Taken(TrackId),
+}
+
+/// A vehicle the last scan saw, where it was on the site.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sighting {
+    track_id: TrackId,
+    point: Point2<f64>,
+    heading: Vector2<f64>,
+    speed: f64,
+}
+
+/// The guard of one vehicle: the vehicles of its last scan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZoneGuard {
+    config: GuardConfig,
+    sightings: Vec<Sighting>,
+}
+
+impl ZoneGuard {
+    /// The guard, with a checked configuration.
+    ///
+    /// # Errors
+    /// [`GuardConfigError`] for a value that cannot be right.
+    pub fn new(config: GuardConfig) -> Result<Self, GuardConfigError> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            sightings: Vec::new(),
+        })
+    }
+
+    /// A complete scan from the station at `position`: the vehicles in it replace those of
+    /// the scan before.
+    pub fn handle_scan(&mut self, position: Position, detections: &[Detection]) {
+        let here = position.point();
+        self.sightings.clear();
+        self.sightings.extend(
+            detections
+                .iter()
+                .filter(|d| d.class == ObjectClass::Iav)
+                .filter(|d| {
+                    d.offset
+                        .iter()
+                        .chain([&d.yaw, &d.speed])
+                        .all(|v| v.is_finite())
+                })
+                .map(|d| Sighting {
+                    track_id: d.track_id,
+                    point: here + d.offset,
+                    heading: Vector2::new(d.yaw.cos(), d.yaw.sin()),
+                    speed: d.speed,
+                }),
+        );
+    }
+
+    /// The vehicle the last scan saw in the zone of `intersection`, or driving into it
+    /// ahead of station `own` (as the map tells the two apart at `now`); `None` when it
+    /// saw none, or the zone is not known.
+    pub fn taken(
+        &self,
+        intersection: IntersectionId,
+        own: StationId,
+        ldm: &Ldm,
+        now: Timestamp,
+    ) -> Option<TrackId> {
+        let zone = self.config.zones.get(&intersection)?;
+        let margin = self.config.race_margin;
+        self.sightings
+            .iter()
+            .find(|s| {
+                let inside = zone.holds(s.point, 0.0);
+                let racing = zone.holds(s.point, margin)
+                    && s.speed > self.config.moving_speed
+                    && s.heading.dot(&(zone.centre - s.point)) > 0.0
+                    && self.named(s, ldm, now).is_none_or(|other| other < own);
+                inside || racing
+            })
+            .map(|s| s.track_id)
+    }
+
+    /// The station that the map puts where `sighting` is: the only one within the match
+    /// distance of where its last CAM, moved on by its motion since, puts it. Two there
+    /// (one following the other, say) name neither: better to give way than to guess.
+    fn named(&self, sighting: &Sighting, ldm: &Ldm, now: Timestamp) -> Option<StationId> {
+        let mut near = ldm.stations().filter(|station| {
+            let mut point = station.point();
+            if let Some(motion) = station.cam.motion {
+                let age = now.since(station.heard_at).as_secs_f64();
+                let heading = motion.heading.radians();
+                let travel = motion.speed.metres_per_second() * age;
+                point += Vector2::new(heading.cos(), heading.sin()) * travel;
+            }
+            (point - sighting.point).norm() <= self.config.match_distance
+        });
+        match (near.next(), near.next()) {
+            (Some(station), None) => Some(station.cam.station_id),
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
