@@ -2,6 +2,7 @@
 //! its negotiation, one JSON line per step, on stdout: to try an intersection's set-up
 //! from a laptop, and for the fault tests (cli/tests/command/faults.rs), which freeze and kill it.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
@@ -10,6 +11,7 @@ use coop::codes::{Direction, StationType};
 use coop::ids::{EntryArm, IntersectionId, StationId, TaskPriority, Urgency};
 use coop::nalgebra::Point2;
 use coop::position::Position;
+use coop::security::Security;
 use coop::services::negotiation::{
     CrossingRequest, NegotiationConfig, NegotiationError, NegotiationEvent, Policy, Revocation,
 };
@@ -40,6 +42,10 @@ pub(super) struct CrossArgs {
     /// Who decides.
     #[arg(long, value_enum, default_value = "priority")]
     policy: PolicyArg,
+    /// The station id of the intersection's supervisor (`coop supervise`), with
+    /// `--policy supervisor`.
+    #[arg(long, required_if_eq("policy", "supervisor"))]
+    supervisor: Option<u32>,
     /// How long it stays granted before it enters, ms: the drive to the line. The watchdog
     /// may take the grant back meanwhile.
     #[arg(long, default_value_t = 0)]
@@ -69,10 +75,52 @@ pub(super) struct CrossArgs {
 enum PolicyArg {
     Priority,
     Strong,
+    /// The intersection's supervisor grants (`coop supervise`; name it with --supervisor).
+    Supervisor,
 }
 
 fn parse_direction(text: &str) -> Result<Direction, String> {
     Direction::from_name(text).ok_or_else(|| format!("{text:?}: straight, left or right"))
+}
+
+/// A station with `config`'s services on the network `network` gives, at the site's
+/// origin (where a vehicle that only negotiates, or a supervisor, says it is).
+pub(super) async fn start_at_origin(
+    network: &NetworkArgs,
+    id: StationId,
+    station_type: StationType,
+    security: Option<Security>,
+    config: ServicesConfig,
+) -> Result<Runtime, CliError> {
+    let station = Station::builder(network.site(), id)
+        .station_type(station_type)
+        .security(security)
+        .zenoh(network.zenoh_config())
+        .build()
+        .await?;
+    let core =
+        Services::new(config, id, station_type).map_err(|e| CliError::Usage(e.to_string()))?;
+    let runtime = Runtime::start(station, core)
+        .map_err(|e| CliError::Usage(format!("the station's runtime: {e}")))?;
+    runtime.pose(
+        Position::from_metres(Point2::new(0.0, 0.0))
+            .map_err(|e| CliError::Usage(format!("the origin: {e}")))?,
+        None,
+    );
+    Ok(runtime)
+}
+
+/// The site's stations as `--stations` lists them, or else as the security roster does;
+/// `None` where neither does.
+pub(super) fn roster(
+    stations: Option<&[u32]>,
+    security: Option<&Security>,
+) -> Option<BTreeSet<StationId>> {
+    match (stations, security) {
+        (Some(ids), _) => Some(ids.iter().map(|&id| StationId(id)).collect()),
+        (None, Some(security)) => Some(security.roster.members().keys().copied().collect()),
+        (None, None) => None,
+    }
 }
 
 /// How often the vehicle looks at its clock between events.
@@ -81,18 +129,23 @@ const TICK: Duration = Duration::from_millis(10);
 pub(super) fn run(args: &CrossArgs) -> Result<(), CliError> {
     let id = StationId(args.id);
     let security = args.network.security(Role::Sender)?;
-    let roster = match (&args.stations, &security) {
-        (Some(ids), _) => Some(ids.iter().map(|&id| StationId(id)).collect()),
-        (None, Some(security)) => Some(security.roster.members().keys().copied().collect()),
-        (None, None) => None,
+    let intersection = IntersectionId(args.intersection);
+    let policy = match (args.policy, args.supervisor) {
+        (PolicyArg::Priority, _) => Policy::PriorityRules,
+        (PolicyArg::Strong, _) => Policy::StrongCooperation,
+        (PolicyArg::Supervisor, Some(supervisor)) => {
+            Policy::Supervisor(BTreeMap::from([(intersection, StationId(supervisor))]))
+        }
+        (PolicyArg::Supervisor, None) => {
+            return Err(CliError::Usage(
+                "--policy supervisor needs --supervisor ID".into(),
+            ));
+        }
     };
     let negotiation = NegotiationConfig {
-        roster,
+        roster: roster(args.stations.as_deref(), security.as_ref()),
         alone_after: (args.alone_after > 0).then(|| Duration::from_millis(args.alone_after)),
-        ..NegotiationConfig::new(match args.policy {
-            PolicyArg::Priority => Policy::PriorityRules,
-            PolicyArg::Strong => Policy::StrongCooperation,
-        })
+        ..NegotiationConfig::new(policy)
     };
     let config = ServicesConfig {
         negotiation,
@@ -100,7 +153,7 @@ pub(super) fn run(args: &CrossArgs) -> Result<(), CliError> {
     };
     let request = CrossingRequest {
         maneuver: ManeuverContainer {
-            id_intersection: IntersectionId(args.intersection),
+            id_intersection: intersection,
             direction: args.direction,
             entry_arm: EntryArm(args.arm),
         },
@@ -109,21 +162,8 @@ pub(super) fn run(args: &CrossArgs) -> Result<(), CliError> {
         eta: Eta::new(0).map_err(|e| CliError::Usage(format!("an ETA of 0: {e}")))?,
     };
     runtime()?.block_on(async {
-        let network = Station::builder(args.network.site(), id)
-            .station_type(StationType::Iav)
-            .security(security)
-            .zenoh(args.network.zenoh_config())
-            .build()
-            .await?;
-        let core = Services::new(config, id, StationType::Iav)
-            .map_err(|e| CliError::Usage(e.to_string()))?;
-        let mut vehicle = Runtime::start(network, core)
-            .map_err(|e| CliError::Usage(format!("the vehicle's runtime: {e}")))?;
-        vehicle.pose(
-            Position::from_metres(Point2::new(0.0, 0.0))
-                .map_err(|e| CliError::Usage(format!("the origin: {e}")))?,
-            None,
-        );
+        let mut vehicle =
+            start_at_origin(&args.network, id, StationType::Iav, security, config).await?;
         let outcome = negotiate(&mut vehicle, request, args).await;
         // Let the CLEARED (or CANCELLED) copies go out before the session closes.
         tokio::time::sleep(Duration::from_millis(400)).await;

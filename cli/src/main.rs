@@ -22,6 +22,8 @@ mod sim;
 mod spy;
 #[cfg(feature = "zenoh")]
 mod summary;
+#[cfg(feature = "zenoh")]
+mod supervise;
 
 use std::io::{self, Write};
 use std::process::ExitCode;
@@ -54,6 +56,9 @@ enum Command {
     /// Ask to cross an intersection as one vehicle and print its negotiation as JSON lines.
     #[cfg(feature = "zenoh")]
     Cross(cross::CrossArgs),
+    /// Grant intersections as their supervisor (a beacon) and print each grant as JSON lines.
+    #[cfg(feature = "zenoh")]
+    Supervise(supervise::SuperviseArgs),
     /// Simulate a scenario under each policy on a virtual clock and compare them.
     Sim(sim::SimArgs),
     /// The site's keys: signing keys and the roster of public keys, the CA and the
@@ -129,6 +134,8 @@ fn main() -> ExitCode {
         Command::Spy(args) => spy::run(args),
         #[cfg(feature = "zenoh")]
         Command::Cross(args) => cross::run(args),
+        #[cfg(feature = "zenoh")]
+        Command::Supervise(args) => supervise::run(args),
         Command::Sim(args) => sim::run_command(args, io::stdout().lock()),
         #[cfg(feature = "zenoh")]
         Command::Pki(args) => pki::run(args, io::stdout().lock()),

@@ -10,4 +10,5 @@ mod links;
 mod network;
 mod sim;
 mod startup;
+mod supervisor;
 mod vehicles;

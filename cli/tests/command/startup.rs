@@ -10,7 +10,7 @@ use crate::support::{Guard, SITE, endpoint, free_port};
 use crate::vehicles::{Step, Vehicle, bystander, router, time_of};
 
 /// Vehicle `id` on arm `id`, on the network `network` gives.
-fn cross(id: u32, network: &[String], extra: &[&str]) -> Vehicle {
+pub(crate) fn cross(id: u32, network: &[String], extra: &[&str]) -> Vehicle {
     let mut command = Command::new(env!("CARGO_BIN_EXE_coop"));
     let (id_text, arm) = (id.to_string(), (id % 4).to_string());
     command.args(["cross", "--id", &id_text, "--arm", &arm, "--site", SITE]);
@@ -19,11 +19,11 @@ fn cross(id: u32, network: &[String], extra: &[&str]) -> Vehicle {
     Vehicle::spawn(id, command)
 }
 
-fn listen(port: u16) -> Vec<String> {
+pub(crate) fn listen(port: u16) -> Vec<String> {
     vec!["--listen".into(), endpoint(port)]
 }
 
-fn dial(port: u16) -> Vec<String> {
+pub(crate) fn dial(port: u16) -> Vec<String> {
     vec!["--connect".into(), endpoint(port)]
 }
 
@@ -52,6 +52,17 @@ fn within_bound(name: &str, steps: &[Step], ahead: u64, links: u64) {
 /// Waits for every vehicle to get through; checks that no two were inside together and
 /// that each waited no longer than its bound.
 fn all_through_apart(vehicles: Vec<Vehicle>, links: u64) {
+    let runs = through_apart(vehicles);
+    let mut order: Vec<&(u32, Vec<Step>)> = runs.iter().collect();
+    order.sort_by_key(|(_, steps)| time_of(steps, "entered"));
+    for (ahead, (id, steps)) in order.into_iter().enumerate() {
+        within_bound(&format!("vehicle {id}"), steps, ahead as u64, links);
+    }
+}
+
+/// Waits for every vehicle to get through and checks that no two were inside together;
+/// gives each one's steps.
+pub(crate) fn through_apart(vehicles: Vec<Vehicle>) -> Vec<(u32, Vec<Step>)> {
     let runs: Vec<(u32, Vec<Step>)> = vehicles
         .into_iter()
         .map(|vehicle| (vehicle.id, vehicle.finish()))
@@ -66,15 +77,11 @@ fn all_through_apart(vehicles: Vec<Vehicle>, links: u64) {
             );
         }
     }
-    let mut order: Vec<&(u32, Vec<Step>)> = runs.iter().collect();
-    order.sort_by_key(|(_, steps)| time_of(steps, "entered"));
-    for (ahead, (id, steps)) in order.into_iter().enumerate() {
-        within_bound(&format!("vehicle {id}"), steps, ahead as u64, links);
-    }
+    runs
 }
 
 /// Zenoh retries a refused connection after 1 s, then 2 s, then every 4 s.
-const DIAL_RETRY: u64 = 4_000;
+pub(crate) const DIAL_RETRY: u64 = 4_000;
 
 #[test]
 fn the_dialer_started_before_the_listener_waits_to_hear_it() {

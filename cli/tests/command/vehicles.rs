@@ -16,9 +16,11 @@ pub(crate) struct Step {
     pub(crate) t_ms: u64,
     pub(crate) event: String,
     pub(crate) cause: Option<String>,
+    /// The vehicle a supervisor's step is about.
+    pub(crate) vehicle: Option<u64>,
 }
 
-/// A `coop cross` process and what it has printed so far.
+/// A `coop cross` or `coop supervise` process and what it has printed so far.
 pub(crate) struct Vehicle {
     pub(crate) id: u32,
     pub(crate) child: Child,
@@ -39,13 +41,13 @@ impl Vehicle {
         Self::spawn(id, command)
     }
 
-    /// Starts vehicle `id` as `command` (a `coop cross`) gives it.
+    /// Starts station `id` as `command` (a `coop cross` or `coop supervise`) gives it.
     pub(crate) fn spawn(id: u32, mut command: Command) -> Self {
         let mut child = command
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()
-            .expect("coop cross starts");
+            .expect("coop starts");
         let stdout = child.stdout.take().expect("its stdout");
         let (sender, lines) = mpsc::channel();
         std::thread::spawn(move || {
@@ -55,6 +57,7 @@ impl Vehicle {
                     t_ms: json["t_ms"].as_u64().expect("t_ms"),
                     event: json["event"].as_str().expect("event").to_owned(),
                     cause: json["cause"].as_str().map(str::to_owned),
+                    vehicle: json["vehicle"].as_u64(),
                 };
                 if sender.send(step).is_err() {
                     break;

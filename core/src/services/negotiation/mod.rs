@@ -466,6 +466,16 @@ impl Negotiator {
         self.own.as_ref().map_or(Status::Idle, |own| own.status)
     }
 
+    /// As a supervisor: the requests it has granted whose claims have not ended, by
+    /// intersection and vehicle.
+    pub fn grants_given(
+        &self,
+    ) -> impl Iterator<Item = (IntersectionId, StationId, RequestId)> + '_ {
+        self.grants
+            .iter()
+            .map(|(&(intersection, vehicle), &request_id)| (intersection, vehicle, request_id))
+    }
+
     /// Whether the grant is committed: the vehicle can no longer stop before the zone.
     pub fn is_committed(&self) -> bool {
         self.own.as_ref().is_some_and(|own| own.committed)
