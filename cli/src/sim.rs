@@ -44,7 +44,7 @@ pub(super) struct SimArgs {
     /// How many seeds, from --seed on.
     #[arg(long, default_value_t = 1)]
     seeds: u64,
-    /// Who decides at intersections; `all` compares the baseline and every policy.
+    /// Who decides at intersections; `all` compares the two baselines (sensors only, and V2X awareness without negotiation) and every policy.
     #[arg(long, value_enum, default_value = "all")]
     policy: PolicyArg,
     /// The probability that a message is lost on a link, 0 to 1 (with --burst, the mean).
@@ -89,10 +89,17 @@ const DEFAULT_LATENCY: u64 = 2;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum PolicyArg {
+    /// Sensors only: robots send and hear nothing.
     None,
+    /// V2X awareness (CAM, CPM, DENM) without negotiating intersections.
+    Aware,
+    /// Strong cooperation: every vehicle accepts unless granted or inside.
     Strong,
+    /// A supervisor beacon grants each intersection.
     Supervisor,
+    /// The priority rules: task priority, urgency, then station id.
     Priority,
+    /// Every one of these, the baselines first.
     All,
 }
 
@@ -100,11 +107,13 @@ impl PolicyArg {
     fn policies(self) -> Vec<SimPolicy> {
         match self {
             Self::None => vec![SimPolicy::None],
+            Self::Aware => vec![SimPolicy::Aware],
             Self::Strong => vec![SimPolicy::Strong],
             Self::Supervisor => vec![SimPolicy::Supervisor],
             Self::Priority => vec![SimPolicy::Priority],
             Self::All => vec![
                 SimPolicy::None,
+                SimPolicy::Aware,
                 SimPolicy::Strong,
                 SimPolicy::Supervisor,
                 SimPolicy::Priority,

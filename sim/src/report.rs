@@ -72,7 +72,7 @@ pub struct RunReport {
 }
 
 impl RunReport {
-    /// The policy's name in the report (`none`, `strong`, `supervisor`, `priority`).
+    /// The policy's name in the report (`none`, `aware`, `strong`, `supervisor`, `priority`).
     pub fn policy_name(&self) -> String {
         format!("{:?}", self.policy).to_lowercase()
     }

@@ -62,11 +62,11 @@ fn the_comparison_shows_what_cooperation_prevents() {
     ]);
     assert!(output.status.success(), "{output:?}");
     let rows = rows(&output.stdout);
-    assert_eq!(rows.len(), 8, "4 policies × 2 seeds: {rows:?}");
+    assert_eq!(rows.len(), 10, "5 policies × 2 seeds: {rows:?}");
     for (policy, collisions, violations, deadlocks, missions) in &rows {
         assert_eq!(*missions, 4, "{policy}: {rows:?}");
         assert_eq!((*collisions, *deadlocks), (0, 0), "{policy}: {rows:?}");
-        if policy == "none" {
+        if policy == "none" || policy == "aware" {
             assert!(*violations > 0, "the baseline meets in the zone: {rows:?}");
         } else {
             assert_eq!(*violations, 0, "{policy}: {rows:?}");
@@ -82,7 +82,7 @@ fn report_json_holds_one_entry_per_policy_and_seed() {
     let text = std::fs::read_to_string(out.join("report.json")).expect("report.json written");
     let report: serde_json::Value = serde_json::from_str(&text).expect("JSON");
     let runs = report["runs"].as_array().expect("a list of runs");
-    assert_eq!(runs.len(), 8);
+    assert_eq!(runs.len(), 10);
     let table = rows(&output.stdout);
     for (run, (policy, collisions, violations, _, missions)) in runs.iter().zip(&table) {
         assert_eq!(run["policy"], policy.as_str());
@@ -104,21 +104,32 @@ fn report_json_holds_one_entry_per_policy_and_seed() {
         ] {
             assert!(run[field].is_number(), "{field}: {run}");
         }
-        // Every robot sends CAMs; the bytes are the encoded sizes.
+        // Every robot sends CAMs, but on sensors only; the bytes are the encoded sizes.
+        if policy == "none" {
+            assert_eq!(
+                run["messages"],
+                serde_json::json!({}),
+                "sensors only: {run}"
+            );
+            continue;
+        }
         let cams = run["messages"]["cam"].as_u64().expect("CAMs counted");
         let bytes = run["bytes"]["cam"].as_u64().expect("CAM bytes counted");
         assert!(cams > 0 && bytes > cams, "{run}");
+        // Only the negotiating policies send MCMs.
+        let mcms = run["messages"]["mcm"].as_u64().unwrap_or(0);
+        assert_eq!(mcms > 0, policy != "aware", "{policy}: {mcms} MCMs");
     }
     // One picture per policy (of the first seed): four trajectories; incidents drawn in
-    // the baseline's only.
-    for policy in ["none", "strong", "supervisor", "priority"] {
+    // the baselines' only.
+    for policy in ["none", "aware", "strong", "supervisor", "priority"] {
         let svg = std::fs::read_to_string(out.join(format!("crossroads-{policy}.svg")))
             .expect("a picture per policy");
         assert_eq!(svg.matches("<polyline ").count(), 4, "{policy}");
         let incidents = svg.matches("<path ").count();
         assert_eq!(
             incidents > 0,
-            policy == "none",
+            policy == "none" || policy == "aware",
             "{policy}: {incidents} incidents"
         );
     }

@@ -66,6 +66,9 @@ pub struct ServicesConfig {
     pub guard: GuardConfig,
     /// An active event this close (metres) to the station advises it to slow down.
     pub slow_radius: f64,
+    /// Whether the station sends what its services produce; `false`: it sends nothing
+    /// (a vehicle without V2X, driving on its own sensors, or a station that only listens).
+    pub transmit: bool,
 }
 
 impl ServicesConfig {
@@ -78,6 +81,7 @@ impl ServicesConfig {
         negotiation: NegotiationConfig::new(Policy::PriorityRules),
         guard: GuardConfig::DEFAULT,
         slow_radius: 5.0,
+        transmit: true,
     };
 
     /// An infrastructure beacon: it reports what it sees and never stops.
@@ -89,6 +93,7 @@ impl ServicesConfig {
         negotiation: NegotiationConfig::new(Policy::PriorityRules),
         guard: GuardConfig::DEFAULT,
         slow_radius: 5.0,
+        transmit: true,
     };
 }
 
@@ -553,6 +558,9 @@ impl Services {
     }
 
     fn queue(&mut self, message: Message) {
+        if !self.config.transmit {
+            return;
+        }
         self.outbox.push_back(Outgoing {
             topic: Topic::of(&message),
             message,

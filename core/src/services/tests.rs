@@ -301,3 +301,34 @@ fn next_wakeup_drives_the_cam_and_expiry_without_input() {
         Err(ServicesConfigError::SlowRadius(_))
     ));
 }
+
+#[test]
+fn a_station_that_does_not_transmit_sends_nothing_and_still_advises() {
+    let config = ServicesConfig {
+        transmit: false,
+        ..ServicesConfig::VEHICLE
+    };
+    let mut robot = Services::new(config, StationId(1), StationType::Iav).unwrap();
+    robot.handle_pose(ms(0), at(0.0), east(1.0));
+    robot.handle_scan(ms(0), &[pallet_ahead(0.8)]).unwrap();
+    // Its own sensors still stop it, and its own events still run.
+    assert_eq!(robot.advice(), Advice::Stop);
+    assert_eq!(robot.den().own_events().count(), 1);
+    let mut out = sent(&mut robot);
+    while let Some(now) = robot.next_wakeup().filter(|&t| t <= ms(5_000)) {
+        robot.handle_timeout(now);
+        out.extend(sent(&mut robot));
+    }
+    assert!(out.is_empty(), "{out:?}");
+    // The same station transmitting sends its CAM, CPM and DENM.
+    let mut talking = vehicle(1);
+    talking.handle_pose(ms(0), at(0.0), east(1.0));
+    talking.handle_scan(ms(0), &[pallet_ahead(0.8)]).unwrap();
+    let kinds: Vec<MessageKind> = sent(&mut talking)
+        .iter()
+        .map(|o| o.message.kind())
+        .collect();
+    for kind in [MessageKind::Cam, MessageKind::Cpm, MessageKind::Denm] {
+        assert!(kinds.contains(&kind), "{kind:?} in {kinds:?}");
+    }
+}

@@ -412,7 +412,7 @@ impl Driver {
         if along >= crossing.zone_end {
             self.waits.push(std::mem::take(&mut self.wait));
             (self.urgency, self.waited) = (0, 0.0);
-            if policy != SimPolicy::None {
+            if policy.negotiates() {
                 let _ = fleet.input(self.station, |core, now| core.exited_intersection(now));
             }
             self.crossing += 1;
@@ -421,14 +421,14 @@ impl Driver {
         }
         if along >= crossing.zone_start && self.inside.is_none() {
             self.inside = Some(crossing);
-            if policy != SimPolicy::None {
+            if policy.negotiates() {
                 let entered = fleet.input(self.station, |core, now| core.entered_intersection(now));
                 if entered.is_err() {
                     step.report.entered_without_grant += 1;
                 }
             }
         }
-        if policy == SimPolicy::None || self.inside.is_some() {
+        if !policy.negotiates() || self.inside.is_some() {
             return Command::default();
         }
         // Its station is idle between one crossing's CLEARED and the next request. It asks

@@ -10,14 +10,25 @@ use coop::RuntimeError;
 /// Who decides at intersections in a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum SimPolicy {
-    /// The baseline: no negotiation, sensors only.
+    /// The baseline: sensors only. Robots send nothing (no CAM, CPM, DENM or MCM), so
+    /// they hear nothing either: each drives on its own lidar and radar.
     None,
+    /// V2X awareness without negotiation: robots exchange CAM, CPM and DENM, and plan
+    /// round the alerts they hear, but cross intersections as their sensors let them.
+    Aware,
     /// Strong cooperation.
     Strong,
     /// A supervisor beacon at every intersection.
     Supervisor,
     /// The priority rules.
     Priority,
+}
+
+impl SimPolicy {
+    /// Whether robots negotiate intersections under it.
+    pub fn negotiates(self) -> bool {
+        !matches!(self, Self::None | Self::Aware)
+    }
 }
 
 /// How a run is made.

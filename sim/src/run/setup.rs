@@ -138,7 +138,7 @@ pub(super) fn check_robot(
 /// Every station's configuration under `policy`.
 pub(super) fn station_config(scenario: &Scenario, policy: SimPolicy) -> ServicesConfig {
     let negotiation = match policy {
-        SimPolicy::None | SimPolicy::Priority => Policy::PriorityRules,
+        SimPolicy::None | SimPolicy::Aware | SimPolicy::Priority => Policy::PriorityRules,
         SimPolicy::Strong => Policy::StrongCooperation,
         SimPolicy::Supervisor => Policy::Supervisor(
             scenario
@@ -167,6 +167,8 @@ pub(super) fn station_config(scenario: &Scenario, policy: SimPolicy) -> Services
             zones,
             ..GuardConfig::DEFAULT
         },
+        // Sensors only: nothing goes out, so nothing comes in.
+        transmit: policy != SimPolicy::None,
         ..ServicesConfig::VEHICLE
     }
 }

@@ -78,12 +78,38 @@ async fn with_thirty_percent_loss_they_still_cross_safely() {
 #[tokio::test]
 async fn without_cooperation_robots_meet_in_the_conflict_zone() {
     for name in ["crossroads", "deadlock"] {
-        let report = simulate(name, SimPolicy::None, &SimOptions::default()).await;
-        assert!(
-            report.conflict_zone_violations > 0,
-            "{name}: the baseline should show what negotiation prevents: {report:?}"
-        );
+        for baseline in [SimPolicy::None, SimPolicy::Aware] {
+            let report = simulate(name, baseline, &SimOptions::default()).await;
+            assert!(
+                report.conflict_zone_violations > 0,
+                "{name}, {baseline:?}: the baseline should show what negotiation prevents: {report:?}"
+            );
+        }
     }
+}
+
+#[tokio::test]
+async fn robots_on_sensors_only_hear_no_alerts_and_get_stuck_where_aware_ones_reroute() {
+    // obstacles: goods block aisles; an aware robot plans round the alert another raised.
+    let options = SimOptions::default();
+    let scenario = scenario::by_name("obstacles", None).expect("a built-in scenario");
+    let sensors_only = run(&scenario, SimPolicy::None, &options)
+        .await
+        .expect("a run");
+    let aware = run(&scenario, SimPolicy::Aware, &options)
+        .await
+        .expect("a run");
+    assert_eq!(sensors_only.messages, 0, "{sensors_only:?}");
+    assert!(aware.obstacle_alerts > 0, "{aware:?}");
+    assert!(
+        sensors_only.missions_completed < aware.missions_completed
+            && sensors_only.deadlocks > aware.deadlocks,
+        "sensors only: {} missions, {} deadlocks; aware: {} missions, {} deadlocks",
+        sensors_only.missions_completed,
+        sensors_only.deadlocks,
+        aware.missions_completed,
+        aware.deadlocks
+    );
 }
 
 #[tokio::test]
@@ -129,11 +155,16 @@ async fn traffic_is_counted_per_kind_in_true_encoded_bytes() {
             u.bytes
         );
     }
-    let baseline = crossroads(SimPolicy::None, &SimOptions::default()).await;
-    assert!(
-        !baseline.traffic.contains_key(&MessageKind::Mcm),
-        "{baseline:?}"
+    // On sensors only nothing goes out; with awareness alone, everything but negotiation.
+    let sensors_only = crossroads(SimPolicy::None, &SimOptions::default()).await;
+    assert_eq!(
+        (sensors_only.messages, sensors_only.traffic.len()),
+        (0, 0),
+        "{sensors_only:?}"
     );
+    let aware = crossroads(SimPolicy::Aware, &SimOptions::default()).await;
+    assert!(aware.traffic[&MessageKind::Cam].messages > 0, "{aware:?}");
+    assert!(!aware.traffic.contains_key(&MessageKind::Mcm), "{aware:?}");
 }
 
 #[tokio::test]
