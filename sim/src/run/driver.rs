@@ -92,6 +92,8 @@ pub(super) struct Driver {
     waited: f64,
     /// It told its station it can no longer stop before the zone ahead.
     committed: bool,
+    /// When it sets off, s into the run.
+    pub(super) start_after: f64,
 }
 
 /// How long a robot waits at its stop line before it asks again, more urgently, s.
@@ -128,6 +130,7 @@ impl Driver {
             urgency: 0,
             waited: 0.0,
             committed: false,
+            start_after: 0.0,
         }
     }
 

@@ -10,6 +10,7 @@ mod live;
 mod lockstep;
 mod options;
 mod setup;
+mod variation;
 
 pub use lockstep::Lockstep;
 pub use options::{Links, Partition, SimError, SimOptions, SimPolicy};
@@ -161,6 +162,8 @@ struct Run<'a, F> {
     drivers: Vec<Driver>,
     /// Pairs of robots now inside one zone with conflicting maneuvers.
     in_conflict: Vec<(usize, usize)>,
+    /// The robots' lidars' noise, drawn as they scan.
+    lidar_noise: variation::LidarNoise,
     report: RunReport,
 }
 
@@ -186,12 +189,14 @@ impl<'a, F: Fleet> Run<'a, F> {
             .obstacles
             .extend(scattered_goods(scenario, options.seed));
         let mut drivers = Vec::new();
-        for (index, spec) in scenario.robots.iter().enumerate() {
+        let robots = variation::robots(&scenario.robots, options.seed);
+        for (index, (spec, start_after)) in robots.iter().enumerate() {
             check_robot(map, index, spec)?;
             let core = Services::new(config.clone(), robot_id(index), StationType::Iav)?;
             let keys = security.as_ref().map(|keys| keys.of(robot_id(index)));
             let station = fleet.add(core, StationType::Iav, keys).await?;
             let mut driver = Driver::new(station, Progress::new(spec.mission.clone()));
+            driver.start_after = *start_after;
             let path = driver.plan(map, Start::At(spec.start, None), &mut report);
             driver.done = path.is_none();
             world.robots.push(Robot {
@@ -256,6 +261,7 @@ impl<'a, F: Fleet> Run<'a, F> {
             world,
             drivers,
             in_conflict: Vec::new(),
+            lidar_noise: variation::LidarNoise::new(options.seed),
             report,
         })
     }
@@ -301,7 +307,8 @@ impl<'a, F: Fleet> Run<'a, F> {
             let (point, heading) = robot.path.pose(robot.motion.along);
             let pose = (position(point), motion(heading, robot.motion.speed));
             let body = robot.body();
-            let seen = lidar(&body, nearby.in_range_of(&body, observation), observation);
+            let mut seen = lidar(&body, nearby.in_range_of(&body, observation), observation);
+            self.lidar_noise.blur(&mut seen);
             if let Some(tiling) = self.scenario.tiling {
                 let ahead = driver.intersections_ahead(robot);
                 let heard = &mut self.heard_from[index];
@@ -318,7 +325,8 @@ impl<'a, F: Fleet> Run<'a, F> {
             });
             let events = context.fleet.take_events(driver.station);
             context.report.grants_revoked += driver.listen(context.map, events);
-            if driver.done {
+            // Done, or not yet set off.
+            if driver.done || t < driver.start_after {
                 commands.push(Command {
                     hold_at: Some(robot.motion.along),
                     speed_cap: Some(0.0),

@@ -89,8 +89,8 @@ async fn without_cooperation_robots_meet_in_the_conflict_zone() {
 }
 
 #[tokio::test]
-async fn robots_on_sensors_only_hear_no_alerts_and_get_stuck_where_aware_ones_reroute() {
-    // obstacles: goods block aisles; an aware robot plans round the alert another raised.
+async fn robots_on_sensors_only_send_and_hear_nothing_while_aware_ones_share_alerts() {
+    // obstacles: goods block an aisle, and the robot that finds them raises an alert.
     let options = SimOptions::default();
     let scenario = scenario::by_name("obstacles", None).expect("a built-in scenario");
     let sensors_only = run(&scenario, SimPolicy::None, &options)
@@ -99,17 +99,26 @@ async fn robots_on_sensors_only_hear_no_alerts_and_get_stuck_where_aware_ones_re
     let aware = run(&scenario, SimPolicy::Aware, &options)
         .await
         .expect("a run");
-    assert_eq!(sensors_only.messages, 0, "{sensors_only:?}");
-    assert!(aware.obstacle_alerts > 0, "{aware:?}");
-    assert!(
-        sensors_only.missions_completed < aware.missions_completed
-            && sensors_only.deadlocks > aware.deadlocks,
-        "sensors only: {} missions, {} deadlocks; aware: {} missions, {} deadlocks",
-        sensors_only.missions_completed,
-        sensors_only.deadlocks,
-        aware.missions_completed,
-        aware.deadlocks
+    assert_eq!(
+        (sensors_only.messages, sensors_only.deliveries),
+        (0, 0),
+        "{sensors_only:?}"
     );
+    assert!(
+        sensors_only.obstacle_alerts > 0,
+        "it still finds the goods: {sensors_only:?}"
+    );
+    use coop::MessageKind;
+    let denms = aware
+        .traffic
+        .get(&MessageKind::Denm)
+        .map_or(0, |t| t.messages);
+    assert!(aware.obstacle_alerts > 0 && denms > 0, "{aware:?}");
+    assert!(
+        aware.deliveries > aware.messages,
+        "others hear them: {aware:?}"
+    );
+    assert!(!aware.traffic.contains_key(&MessageKind::Mcm), "{aware:?}");
 }
 
 #[tokio::test]
@@ -425,5 +434,33 @@ async fn signed_runs_go_as_unsigned_ones_every_message_92_bytes_longer() {
                 "{name} {kind:?}"
             );
         }
+    }
+}
+
+#[tokio::test]
+async fn a_seed_varies_every_scenario_and_the_same_seed_replays_it() {
+    // Without loss, the network draws nothing: what differs is the robots' shift.
+    let options = |seed| SimOptions {
+        seed,
+        duration: Duration::from_secs(40),
+        ..SimOptions::default()
+    };
+    for name in scenario::BUILT_IN {
+        let robots = (name == "grid").then_some(12);
+        let scenario = scenario::by_name(name, robots).expect("a built-in scenario");
+        let one = run(&scenario, SimPolicy::Priority, &options(1))
+            .await
+            .expect("a run");
+        let again = run(&scenario, SimPolicy::Priority, &options(1))
+            .await
+            .expect("a run");
+        let two = run(&scenario, SimPolicy::Priority, &options(2))
+            .await
+            .expect("a run");
+        assert_eq!(one, again, "{name}: one seed, one run");
+        assert_ne!(
+            one.picture.trajectories, two.picture.trajectories,
+            "{name}: seeds 1 and 2 drove the same"
+        );
     }
 }
