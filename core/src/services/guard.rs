@@ -16,6 +16,7 @@
 //! It needs the zone of each intersection ([`GuardConfig::zones`]); at an intersection
 //! whose zone it does not know, it says [`Clearance::Go`] whenever the grant does.
 
+use core::time::Duration;
 use std::collections::BTreeMap;
 
 use nalgebra::{Point2, Vector2};
@@ -40,6 +41,13 @@ pub struct Zone {
 }
 
 impl Zone {
+    /// How far `point` is from the zone (0 inside).
+    fn gap(&self, point: Point2<f64>) -> f64 {
+        let at = point - self.centre;
+        let outside = |v: f64| (v.abs() - self.half_size).max(0.0);
+        Vector2::new(outside(at.x), outside(at.y)).norm()
+    }
+
     /// Whether `point` lies in the zone grown by `margin` metres on every side. A pose is
     /// known to the millimetre: a point that close to the edge counts as inside.
     fn holds(&self, point: Point2<f64>, margin: f64) -> bool {
@@ -60,18 +68,22 @@ pub struct GuardConfig {
     pub race_margin: f64,
     /// Below this speed (m/s) a vehicle stands: it is not driving in.
     pub moving_speed: f64,
+    /// A vehicle driving towards a zone that would reach it within this long (at the speed
+    /// the sensors read) is driving into it, wherever it is.
+    pub horizon: Duration,
     /// How far (metres) a detection may be from where a station's last CAM, moved on by
     /// its motion since, puts it, and still be that station.
     pub match_distance: f64,
 }
 
 impl GuardConfig {
-    /// No zones yet (the site gives them); a 0.2 m race margin, 0.05 m/s standing, and
-    /// detections matched to CAMs within 1 m.
+    /// No zones yet (the site gives them); a 0.2 m race margin, 0.05 m/s standing, a 2 s
+    /// horizon, and detections matched to CAMs within 1 m.
     pub const DEFAULT: Self = Self {
         zones: BTreeMap::new(),
         race_margin: 0.2,
         moving_speed: 0.05,
+        horizon: Duration::from_secs(2),
         match_distance: 1.0,
     };
 
@@ -83,6 +95,7 @@ impl GuardConfig {
         let values = [
             ("race margin", self.race_margin),
             ("moving speed", self.moving_speed),
+            ("horizon", self.horizon.as_secs_f64()),
             ("match distance", self.match_distance),
         ];
         let zones = self
@@ -143,6 +156,8 @@ pub enum Clearance {
 struct Sighting {
     track_id: TrackId,
     point: Point2<f64>,
+    /// Where it is from the station.
+    offset: Vector2<f64>,
     heading: Vector2<f64>,
     speed: f64,
 }
@@ -152,6 +167,8 @@ struct Sighting {
 pub struct ZoneGuard {
     config: GuardConfig,
     sightings: Vec<Sighting>,
+    /// The station's own heading (a unit vector) and speed at the last scan, if it moves.
+    own_motion: Option<(Vector2<f64>, f64)>,
 }
 
 impl ZoneGuard {
@@ -164,12 +181,22 @@ impl ZoneGuard {
         Ok(Self {
             config,
             sightings: Vec::new(),
+            own_motion: None,
         })
     }
 
-    /// A complete scan from the station at `position`: the vehicles in it replace those of
-    /// the scan before.
-    pub fn handle_scan(&mut self, position: Position, detections: &[Detection]) {
+    /// A complete scan from the station at `position`, heading `heading` (radians in the
+    /// site frame) at `speed` (m/s) where it knows them: the vehicles in it replace those
+    /// of the scan before.
+    pub fn handle_scan(
+        &mut self,
+        position: Position,
+        motion: Option<(f64, f64)>,
+        detections: &[Detection],
+    ) {
+        self.own_motion = motion
+            .filter(|(heading, speed)| heading.is_finite() && speed.is_finite())
+            .map(|(heading, speed)| (Vector2::new(heading.cos(), heading.sin()), speed));
         let here = position.point();
         self.sightings.clear();
         self.sightings.extend(
@@ -185,6 +212,7 @@ impl ZoneGuard {
                 .map(|d| Sighting {
                     track_id: d.track_id,
                     point: here + d.offset,
+                    offset: d.offset,
                     heading: Vector2::new(d.yaw.cos(), d.yaw.sin()),
                     speed: d.speed,
                 }),
@@ -194,6 +222,11 @@ impl ZoneGuard {
     /// The vehicle the last scan saw in the zone of `intersection`, or driving into it
     /// ahead of station `own` (as the map tells the two apart at `now`); `None` when it
     /// saw none, or the zone is not known.
+    ///
+    /// Driving into it: towards it, faster than `moving_speed`, from within `race_margin`
+    /// or close enough to reach it within `horizon`, and not behind this station. A
+    /// station standing gives way to such a vehicle; one moving gives way to it unless
+    /// the map names it with a higher station id.
     pub fn taken(
         &self,
         intersection: IntersectionId,
@@ -202,16 +235,27 @@ impl ZoneGuard {
         now: Timestamp,
     ) -> Option<TrackId> {
         let zone = self.config.zones.get(&intersection)?;
-        let margin = self.config.race_margin;
+        let config = &self.config;
+        let standing = self
+            .own_motion
+            .is_none_or(|(_, speed)| speed <= config.moving_speed);
         self.sightings
             .iter()
             .find(|s| {
-                let inside = zone.holds(s.point, 0.0);
-                let racing = zone.holds(s.point, margin)
-                    && s.speed > self.config.moving_speed
+                if zone.holds(s.point, 0.0) {
+                    return true;
+                }
+                let gap = zone.gap(s.point) - POSE_RESOLUTION;
+                let soon =
+                    gap <= config.race_margin || gap <= s.speed * config.horizon.as_secs_f64();
+                let behind = self
+                    .own_motion
+                    .is_some_and(|(heading, _)| s.offset.dot(&heading) < 0.0);
+                s.speed > config.moving_speed
                     && s.heading.dot(&(zone.centre - s.point)) > 0.0
-                    && self.named(s, ldm, now).is_none_or(|other| other < own);
-                inside || racing
+                    && soon
+                    && !behind
+                    && (standing || self.named(s, ldm, now).is_none_or(|other| other < own))
             })
             .map(|s| s.track_id)
     }

@@ -266,7 +266,8 @@ impl Services {
         let (position, motion) = self.pose.ok_or(ScanError::NoPose)?;
         let heading = motion.map(|m| m.heading.radians());
         let result = self.cp.handle_scan(now, position, heading, detections);
-        self.guard.handle_scan(position, detections);
+        let own_motion = motion.map(|m| (m.heading.radians(), m.speed.metres_per_second()));
+        self.guard.handle_scan(position, own_motion, detections);
         if let Err(refused) = &result {
             self.refusals.detections += refused.skipped as u64;
         }

@@ -39,9 +39,10 @@ fn vehicle_at(track: u16, x: f64, y: f64, yaw: f64, speed: f64) -> Detection {
 
 const NORTH: f64 = core::f64::consts::FRAC_PI_2;
 
+/// The guard of a station at the origin driving south at 1 m/s, seeing `detections`.
 fn guard_seeing(detections: &[Detection]) -> ZoneGuard {
     let mut guard = ZoneGuard::new(config()).unwrap();
-    guard.handle_scan(at(0.0, 0.0), detections);
+    guard.handle_scan(at(0.0, 0.0), Some((-NORTH, 1.0)), detections);
     guard
 }
 
@@ -82,8 +83,10 @@ fn a_vehicle_outside_the_zone_that_does_not_drive_in_leaves_it_clear() {
         vehicle_at(5, 0.0, -1.1, NORTH, 0.0),
         // Driving away from the zone, just outside.
         vehicle_at(6, 0.0, -1.1, -NORTH, 1.0),
-        // Driving in, but beyond the race margin.
-        vehicle_at(7, 0.0, -1.5, NORTH, 1.0),
+        // Driving in, but 2.5 m out at 1 m/s: beyond the 2 s horizon.
+        vehicle_at(7, 0.0, -3.5, NORTH, 1.0),
+        // Driving in slowly: 0.5 m out at 0.2 m/s.
+        vehicle_at(8, 0.0, -1.5, NORTH, 0.2),
     ];
     let guard = guard_seeing(&outside);
     assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
@@ -108,6 +111,40 @@ fn of_two_racing_in_the_higher_station_id_gives_way_and_an_unknown_one_is_given_
             "station 2 racing station {other}"
         );
     }
+}
+
+#[test]
+fn a_vehicle_that_would_reach_the_zone_within_the_horizon_is_driving_in() {
+    let map = empty_map();
+    // 1.5 m out at 1 m/s: in the zone in 1.5 s.
+    let guard = guard_seeing(&[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)]);
+    assert_eq!(
+        guard.taken(CROSSROADS, StationId(2), &map, ms(0)),
+        Some(TrackId(5))
+    );
+    let mut map = empty_map();
+    map.handle_cam(ms(0), &cam(3, 0, 0.0, -2.5));
+    // Named with a higher id, it gives way to this moving station...
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
+    // ...but a station standing at its line gives way to it, whatever its id.
+    let mut standing = ZoneGuard::new(config()).unwrap();
+    standing.handle_scan(
+        at(0.0, 0.0),
+        Some((-NORTH, 0.0)),
+        &[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)],
+    );
+    assert_eq!(
+        standing.taken(CROSSROADS, StationId(2), &map, ms(0)),
+        Some(TrackId(5))
+    );
+    // One behind the station (it drives north here) follows it: not in its way.
+    let mut followed = ZoneGuard::new(config()).unwrap();
+    followed.handle_scan(
+        at(0.0, 0.0),
+        Some((NORTH, 0.0)),
+        &[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)],
+    );
+    assert_eq!(followed.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
 }
 
 #[test]
@@ -154,7 +191,7 @@ fn people_goods_bad_readings_and_unknown_zones_are_not_the_guards() {
     );
     // A new scan replaces the last: the vehicle has gone.
     let mut guard = guard;
-    guard.handle_scan(at(0.0, 0.0), &[]);
+    guard.handle_scan(at(0.0, 0.0), None, &[]);
     assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
 }
 
@@ -162,19 +199,23 @@ fn people_goods_bad_readings_and_unknown_zones_are_not_the_guards() {
 fn sightings_are_placed_from_where_the_station_was() {
     // From (5, 0), a vehicle 5 m to the west stands at the origin, in the zone.
     let mut guard = ZoneGuard::new(config()).unwrap();
-    guard.handle_scan(at(5.0, 0.0), &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)]);
+    guard.handle_scan(at(5.0, 0.0), None, &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)]);
     assert_eq!(
         guard.taken(CROSSROADS, StationId(2), &empty_map(), ms(0)),
         Some(TrackId(5))
     );
-    guard.handle_scan(at(5.0, 3.0), &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)]);
+    guard.handle_scan(at(5.0, 3.0), None, &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)]);
     assert_eq!(
         guard.taken(CROSSROADS, StationId(2), &empty_map(), ms(0)),
         None
     );
     // At x = -0.4 mm, the station's position says 0: a vehicle seen 1.0004 m east of it
     // stands on the zone's edge, and counts as in.
-    guard.handle_scan(at(-0.0004, 0.0), &[vehicle_at(5, 1.0004, 0.0, 0.0, 0.0)]);
+    guard.handle_scan(
+        at(-0.0004, 0.0),
+        None,
+        &[vehicle_at(5, 1.0004, 0.0, 0.0, 0.0)],
+    );
     assert_eq!(
         guard.taken(CROSSROADS, StationId(2), &empty_map(), ms(0)),
         Some(TrackId(5))
