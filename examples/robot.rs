@@ -109,8 +109,8 @@ async fn main() -> Result<(), Error> {
             Advice::Slow => SLOW,
             Advice::Proceed => CRUISE,
         };
-        crossing.drive(&robot, x, &mut speed)?;
-        x = (x + speed * dt).min(AISLE_END);
+        let stop_at = crossing.drive(&robot, x, &mut speed)?;
+        x = (x + speed * dt).min(stop_at.unwrap_or(AISLE_END));
         let inside = (ZONE.0..=ZONE.1).contains(&x);
         if inside && stranger.is_some_and(|y: f64| y.abs() <= zone.half_size) {
             crossing.shared = true;
@@ -210,11 +210,12 @@ struct Crossing {
 
 impl Crossing {
     /// Asks in time, stays before the stop line until the clearance says go, and tells
-    /// the station when it commits, enters and leaves; `speed` is capped to stay back.
-    fn drive(&mut self, robot: &Runtime, x: f64, speed: &mut f64) -> Result<(), Error> {
+    /// the station when it commits, enters and leaves; gives where it must stop, if
+    /// anywhere.
+    fn drive(&mut self, robot: &Runtime, x: f64, speed: &mut f64) -> Result<Option<f64>, Error> {
         let dt = TICK.as_secs_f64();
         if self.done {
-            return Ok(());
+            return Ok(None);
         }
         if !self.asked && x >= ASK_AT {
             let eta = Eta::from_seconds((STOP_LINE - x) / CRUISE)?;
@@ -234,7 +235,8 @@ impl Crossing {
         if x >= STOP_LINE && matches!(clearance, Clearance::Taken(_)) {
             self.held += dt;
         }
-        if !self.committed && clearance != Clearance::Go {
+        let hold = !self.committed && clearance != Clearance::Go;
+        if hold {
             *speed = speed.min((STOP_LINE - x).max(0.0) / dt);
         }
         let reach = *speed * *speed / (2.0 * BRAKING) + *speed * dt;
@@ -251,7 +253,7 @@ impl Crossing {
             robot.exited_intersection()?;
             self.done = true;
         }
-        Ok(())
+        Ok((hold && x <= STOP_LINE).then_some(STOP_LINE))
     }
 }
 

@@ -215,10 +215,11 @@ impl Runtime {
     }
 
     /// Asks to cross an intersection: wait before its stop line until
-    /// `ServiceEvent::Negotiation(Granted)`.
+    /// [`clearance`](Self::clearance) says `Go`.
     ///
     /// # Errors
-    /// [`NegotiationError::Busy`] while another request is under way.
+    /// [`NegotiationError::Busy`] while another request is under way;
+    /// [`NegotiationError::Mute`] for a station that does not transmit.
     pub fn request_crossing(
         &self,
         request: CrossingRequest,

@@ -131,14 +131,24 @@ pub(super) fn run(args: &CrossArgs) -> Result<(), CliError> {
     let security = args.network.security(Role::Sender)?;
     let intersection = IntersectionId(args.intersection);
     let policy = match (args.policy, args.supervisor) {
-        (PolicyArg::Priority, _) => Policy::PriorityRules,
-        (PolicyArg::Strong, _) => Policy::StrongCooperation,
+        (PolicyArg::Priority, None) => Policy::PriorityRules,
+        (PolicyArg::Strong, None) => Policy::StrongCooperation,
+        (PolicyArg::Supervisor, Some(supervisor)) if supervisor == args.id => {
+            return Err(CliError::Usage(format!(
+                "--supervisor {supervisor} is this vehicle's own id: a vehicle cannot grant itself"
+            )));
+        }
         (PolicyArg::Supervisor, Some(supervisor)) => {
             Policy::Supervisor(BTreeMap::from([(intersection, StationId(supervisor))]))
         }
         (PolicyArg::Supervisor, None) => {
             return Err(CliError::Usage(
                 "--policy supervisor needs --supervisor ID".into(),
+            ));
+        }
+        (PolicyArg::Priority | PolicyArg::Strong, Some(_)) => {
+            return Err(CliError::Usage(
+                "--supervisor is for --policy supervisor".into(),
             ));
         }
     };

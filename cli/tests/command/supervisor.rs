@@ -106,3 +106,27 @@ fn vehicles_wait_while_their_supervisor_is_down_and_go_on_once_it_is_back() {
         assert!(entered - back <= bound, "vehicle {id}: {steps:?}");
     }
 }
+
+#[test]
+fn a_supervisor_flag_that_cannot_be_right_is_refused_before_joining() {
+    for (args, says) in [
+        (
+            &["--policy", "supervisor", "--supervisor", "1"][..],
+            "own id",
+        ),
+        (
+            &["--policy", "priority", "--supervisor", "900"][..],
+            "for --policy supervisor",
+        ),
+        (&["--policy", "supervisor"][..], "--supervisor"),
+    ] {
+        let output = Command::new(env!("CARGO_BIN_EXE_coop"))
+            .args(["cross", "--id", "1", "--site", SITE, "--no-multicast"])
+            .args(args)
+            .output()
+            .expect("coop runs");
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{args:?}: {output:?}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+}

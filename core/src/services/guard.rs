@@ -8,20 +8,25 @@
 //! is not the safe choice. It changes nothing on the wire: the grant is kept, and the
 //! vehicle enters as soon as the zone is clear.
 //!
-//! Of two vehicles racing into one zone, the one with the higher station id gives way, so
-//! that they do not both wait and then both go again. A vehicle the sensors see but the
-//! map cannot name (no station's CAM puts it there, or more than one's) is always given
-//! way to.
+//! A standing vehicle gives way to one driving in. Of two moving, the one with the higher
+//! station id gives way, so that they do not both stop; a vehicle the sensors see but the
+//! map cannot name (no vehicle's CAM puts it there, or more than one's) is always given
+//! way to, so two that cannot name each other may both stop and set off again until one
+//! is ahead: a delay, never a shared zone.
 //!
-//! It needs the zone of each intersection ([`GuardConfig::zones`]); at an intersection
-//! whose zone it does not know, it says [`Clearance::Go`] whenever the grant does.
+//! A scan older than `scan_ttl` tells nothing: a grant with no fresh scan is held
+//! ([`Clearance::Blind`]).
+//!
+//! It needs the zone of each intersection ([`GuardConfig::zones`], empty by default: the
+//! site gives them); at an intersection whose zone it does not know, it says
+//! [`Clearance::Go`] whenever the grant does.
 
 use core::time::Duration;
 use std::collections::BTreeMap;
 
 use nalgebra::{Point2, Vector2};
 
-use crate::codes::ObjectClass;
+use crate::codes::{ObjectClass, StationType};
 use crate::ids::{IntersectionId, StationId, TrackId};
 use crate::position::Position;
 use crate::services::cp::Detection;
@@ -48,11 +53,11 @@ impl Zone {
         Vector2::new(outside(at.x), outside(at.y)).norm()
     }
 
-    /// Whether `point` lies in the zone grown by `margin` metres on every side. A pose is
-    /// known to the millimetre: a point that close to the edge counts as inside.
-    fn holds(&self, point: Point2<f64>, margin: f64) -> bool {
+    /// Whether `point` lies in the zone. A pose is known to the millimetre: a point that
+    /// close to the edge counts as inside.
+    fn holds(&self, point: Point2<f64>) -> bool {
         let at = point - self.centre;
-        let reach = self.half_size + margin + POSE_RESOLUTION;
+        let reach = self.half_size + POSE_RESOLUTION;
         at.x.abs() <= reach && at.y.abs() <= reach
     }
 }
@@ -63,8 +68,8 @@ pub struct GuardConfig {
     /// The conflict zone of each intersection the vehicle may cross.
     pub zones: BTreeMap<IntersectionId, Zone>,
     /// How far outside a zone (metres) a vehicle driving towards it counts as driving
-    /// into it: less than from a stop line to its zone, so that one coming to wait at its
-    /// line does not count.
+    /// into it however slowly: less than from a stop line to its zone, so that one that
+    /// has come to its line and creeps does not count.
     pub race_margin: f64,
     /// Below this speed (m/s) a vehicle stands: it is not driving in.
     pub moving_speed: f64,
@@ -74,17 +79,21 @@ pub struct GuardConfig {
     /// How far (metres) a detection may be from where a station's last CAM, moved on by
     /// its motion since, puts it, and still be that station.
     pub match_distance: f64,
+    /// How long a scan tells where the vehicles are: a grant whose last scan is older is
+    /// held (a sensor that stopped, or a station that never scans).
+    pub scan_ttl: Duration,
 }
 
 impl GuardConfig {
     /// No zones yet (the site gives them); a 0.2 m race margin, 0.05 m/s standing, a 2 s
-    /// horizon, and detections matched to CAMs within 1 m.
+    /// horizon, detections matched to CAMs within 1 m, and scans good for 500 ms.
     pub const DEFAULT: Self = Self {
         zones: BTreeMap::new(),
         race_margin: 0.2,
         moving_speed: 0.05,
         horizon: Duration::from_secs(2),
         match_distance: 1.0,
+        scan_ttl: Duration::from_millis(500),
     };
 
     /// Checks every distance and speed.
@@ -149,6 +158,9 @@ pub enum Clearance {
     /// Granted, but the sensors see this track in the zone or driving into it: stay before
     /// the stop line. The grant is kept.
     Taken(TrackId),
+    /// Granted, but no scan within `scan_ttl` says whether the zone is clear: stay before
+    /// the stop line. The grant is kept.
+    Blind,
 }
 
 /// A vehicle the last scan saw, where it was on the site.
@@ -169,6 +181,8 @@ pub struct ZoneGuard {
     sightings: Vec<Sighting>,
     /// The station's own heading (a unit vector) and speed at the last scan, if it moves.
     own_motion: Option<(Vector2<f64>, f64)>,
+    /// When the last scan was taken.
+    scanned_at: Option<Timestamp>,
 }
 
 impl ZoneGuard {
@@ -182,18 +196,21 @@ impl ZoneGuard {
             config,
             sightings: Vec::new(),
             own_motion: None,
+            scanned_at: None,
         })
     }
 
-    /// A complete scan from the station at `position`, heading `heading` (radians in the
-    /// site frame) at `speed` (m/s) where it knows them: the vehicles in it replace those
-    /// of the scan before.
+    /// A complete scan at `now` from the station at `position`, with its heading (radians
+    /// in the site frame) and speed (m/s) where it knows them: the vehicles in it replace
+    /// those of the scan before.
     pub fn handle_scan(
         &mut self,
+        now: Timestamp,
         position: Position,
         motion: Option<(f64, f64)>,
         detections: &[Detection],
     ) {
+        self.scanned_at = Some(now);
         self.own_motion = motion
             .filter(|(heading, speed)| heading.is_finite() && speed.is_finite())
             .map(|(heading, speed)| (Vector2::new(heading.cos(), heading.sin()), speed));
@@ -219,9 +236,36 @@ impl ZoneGuard {
         );
     }
 
+    /// A grant's clearance at `intersection` for station `own` at `now`: `Go` where the
+    /// zone is not known; `Blind` without a scan within `scan_ttl`; else `Taken` by what
+    /// [`taken`](Self::taken) finds, or `Go`.
+    pub fn clearance(
+        &self,
+        intersection: IntersectionId,
+        own: StationId,
+        ldm: &Ldm,
+        now: Timestamp,
+    ) -> Clearance {
+        if !self.config.zones.contains_key(&intersection) {
+            return Clearance::Go;
+        }
+        if self.stale_at(intersection).is_none_or(|stale| now >= stale) {
+            return Clearance::Blind;
+        }
+        self.taken(intersection, own, ldm)
+            .map_or(Clearance::Go, Clearance::Taken)
+    }
+
+    /// When the last scan stops telling anything at `intersection`: `None` without a scan,
+    /// or where the zone is not known.
+    pub fn stale_at(&self, intersection: IntersectionId) -> Option<Timestamp> {
+        self.config.zones.get(&intersection)?;
+        self.scanned_at.map(|at| at.plus(self.config.scan_ttl))
+    }
+
     /// The vehicle the last scan saw in the zone of `intersection`, or driving into it
-    /// ahead of station `own` (as the map tells the two apart at `now`); `None` when it
-    /// saw none, or the zone is not known.
+    /// ahead of station `own` (as the map, at the time of the scan, tells the two apart);
+    /// `None` when it saw none, or the zone is not known.
     ///
     /// Driving into it: towards it, faster than `moving_speed`, from within `race_margin`
     /// or close enough to reach it within `horizon`, and not behind this station. A
@@ -232,9 +276,9 @@ impl ZoneGuard {
         intersection: IntersectionId,
         own: StationId,
         ldm: &Ldm,
-        now: Timestamp,
     ) -> Option<TrackId> {
         let zone = self.config.zones.get(&intersection)?;
+        let now = self.scanned_at?;
         let config = &self.config;
         let standing = self
             .own_motion
@@ -242,7 +286,7 @@ impl ZoneGuard {
         self.sightings
             .iter()
             .find(|s| {
-                if zone.holds(s.point, 0.0) {
+                if zone.holds(s.point) {
                     return true;
                 }
                 let gap = zone.gap(s.point) - POSE_RESOLUTION;
@@ -260,11 +304,19 @@ impl ZoneGuard {
             .map(|s| s.track_id)
     }
 
-    /// The station that the map puts where `sighting` is: the only one within the match
-    /// distance of where its last CAM, moved on by its motion since, puts it. Two there
-    /// (one following the other, say) name neither: better to give way than to guess.
+    /// The vehicle that the map puts where `sighting` is at `now`: the only one within the
+    /// match distance of where its last CAM, moved on by its motion since, puts it. Two
+    /// there (one following the other, say) name neither: better to give way than to
+    /// guess. Beacons are never named: one standing in a small zone would otherwise lend
+    /// its id to whatever the sensors see there.
     fn named(&self, sighting: &Sighting, ldm: &Ldm, now: Timestamp) -> Option<StationId> {
-        let mut near = ldm.stations().filter(|station| {
+        let vehicles = ldm.stations().filter(|station| {
+            matches!(
+                station.cam.station_type,
+                StationType::Iav | StationType::ManualVehicle
+            )
+        });
+        let mut near = vehicles.filter(|station| {
             let mut point = station.point();
             if let Some(motion) = station.cam.motion {
                 let age = now.since(station.heard_at).as_secs_f64();

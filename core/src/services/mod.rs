@@ -267,7 +267,8 @@ impl Services {
         let heading = motion.map(|m| m.heading.radians());
         let result = self.cp.handle_scan(now, position, heading, detections);
         let own_motion = motion.map(|m| (m.heading.radians(), m.speed.metres_per_second()));
-        self.guard.handle_scan(position, own_motion, detections);
+        self.guard
+            .handle_scan(now, position, own_motion, detections);
         if let Err(refused) = &result {
             self.refusals.detections += refused.skipped as u64;
         }
@@ -346,16 +347,20 @@ impl Services {
         Ok(())
     }
 
-    /// Asks to cross an intersection; wait before its stop line until
-    /// [`NegotiationEvent::Granted`].
+    /// Asks to cross an intersection; wait before its stop line until the clearance says
+    /// [`Clearance::Go`] (granted, and the guard sees the zone clear).
     ///
     /// # Errors
-    /// [`NegotiationError::Busy`] while another request is under way.
+    /// [`NegotiationError::Busy`] while another request is under way;
+    /// [`NegotiationError::Mute`] for a station that does not transmit.
     pub fn request_crossing(
         &mut self,
         now: Timestamp,
         request: CrossingRequest,
     ) -> Result<RequestId, NegotiationError> {
+        if !self.config.transmit {
+            return Err(NegotiationError::Mute);
+        }
         let result = self.negotiator.request(now, request);
         self.process(now);
         result
@@ -421,10 +426,21 @@ impl Services {
             self.den.next_wakeup(),
             self.ldm.next_wakeup(),
             self.negotiator.next_wakeup(),
+            self.guard_wakeup(),
         ]
         .into_iter()
         .flatten()
         .min()
+    }
+
+    /// When an uncommitted grant's scan goes stale, for the clearance to say so (once: a
+    /// clearance already `Blind` needs no wake-up).
+    fn guard_wakeup(&self) -> Option<Timestamp> {
+        let held = self.negotiator.status() == Status::Granted
+            && !self.negotiator.is_committed()
+            && self.clearance != Clearance::Blind;
+        let (intersection, _) = self.negotiator.current_request()?;
+        held.then(|| self.guard.stale_at(intersection)).flatten()
     }
 
     /// What the vehicle is advised to do now.
@@ -497,7 +513,7 @@ impl Services {
             self.advice = advice;
             self.events.push_back(ServiceEvent::Advice(advice));
         }
-        let clearance = self.clear(now);
+        let clearance = self.decide_clearance(now);
         if clearance != self.clearance {
             self.clearance = clearance;
             self.events.push_back(ServiceEvent::Clearance(clearance));
@@ -505,7 +521,7 @@ impl Services {
     }
 
     /// The grant, unless the guard holds it: only an uncommitted grant is held.
-    fn clear(&self, now: Timestamp) -> Clearance {
+    fn decide_clearance(&self, now: Timestamp) -> Clearance {
         let Some((intersection, _)) = self.negotiator.current_request() else {
             return Clearance::Wait;
         };
@@ -514,8 +530,7 @@ impl Services {
             Status::Granted if self.negotiator.is_committed() => Clearance::Go,
             Status::Granted => self
                 .guard
-                .taken(intersection, self.station_id, &self.ldm, now)
-                .map_or(Clearance::Go, Clearance::Taken),
+                .clearance(intersection, self.station_id, &self.ldm, now),
             Status::Idle | Status::Waiting => Clearance::Wait,
         }
     }

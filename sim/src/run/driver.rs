@@ -92,8 +92,8 @@ pub(super) struct Driver {
     waited: f64,
     /// It told its station it can no longer stop before the zone ahead.
     committed: bool,
-    /// When it sets off, s into the run.
-    pub(super) start_after: f64,
+    /// When it sets off, s into the run: robots of one shift do not all start at once.
+    start_after: f64,
 }
 
 /// How long a robot waits at its stop line before it asks again, more urgently, s.
@@ -110,7 +110,7 @@ const ZONE_MARGIN: f64 = 0.05;
 const GRANT_PATIENCE: f64 = 1.0;
 
 impl Driver {
-    pub(super) fn new(station: usize, progress: Progress) -> Self {
+    pub(super) fn new(station: usize, progress: Progress, start_after: f64) -> Self {
         Self {
             station,
             progress,
@@ -130,8 +130,13 @@ impl Driver {
             urgency: 0,
             waited: 0.0,
             committed: false,
-            start_after: 0.0,
+            start_after,
         }
+    }
+
+    /// Whether it is still to set off at `t`, s into the run.
+    pub(super) fn waits_to_start(&self, t: f64) -> bool {
+        t < self.start_after
     }
 
     /// The intersections of the crossing it is at or coming to, and of the one after:
@@ -504,7 +509,7 @@ impl Driver {
         if status == Status::Granted
             && matches!(
                 fleet.look(self.station, Services::clearance),
-                Clearance::Taken(_)
+                Clearance::Taken(_) | Clearance::Blind
             )
         {
             step.report.held_at_occupied_zone += 1;

@@ -195,8 +195,8 @@ impl<'a, F: Fleet> Run<'a, F> {
             let core = Services::new(config.clone(), robot_id(index), StationType::Iav)?;
             let keys = security.as_ref().map(|keys| keys.of(robot_id(index)));
             let station = fleet.add(core, StationType::Iav, keys).await?;
-            let mut driver = Driver::new(station, Progress::new(spec.mission.clone()));
-            driver.start_after = *start_after;
+            let progress = Progress::new(spec.mission.clone());
+            let mut driver = Driver::new(station, progress, *start_after);
             let path = driver.plan(map, Start::At(spec.start, None), &mut report);
             driver.done = path.is_none();
             world.robots.push(Robot {
@@ -325,8 +325,8 @@ impl<'a, F: Fleet> Run<'a, F> {
             });
             let events = context.fleet.take_events(driver.station);
             context.report.grants_revoked += driver.listen(context.map, events);
-            // Done, or not yet set off.
-            if driver.done || t < driver.start_after {
+            // A robot with nothing left to do, or whose shift has not begun, stands.
+            if driver.done || driver.waits_to_start(t) {
                 commands.push(Command {
                     hold_at: Some(robot.motion.along),
                     speed_cap: Some(0.0),

@@ -1,9 +1,9 @@
 //! What a seed varies in a run besides the network and the scattered goods, as no two
 //! shifts on a site are alike: which robot starts where and which of its group's missions
 //! it gets, when it sets off, its drive within the tolerances of its make, and the noise
-//! of its lidar. Each draws from a stream of its
-//! own, so that one seed replays the same run, and a change in one (another scenario's
-//! robot count, say) does not move the others.
+//! of its lidar. Places and missions draw from one stream, drives and start times from a
+//! second, the lidars from a third, each apart from the network's: one seed replays the
+//! same run, and a change in how the lidar draws does not move where robots start.
 
 use coop::random::SplitMix64;
 use coop::services::cp::Detection;

@@ -41,8 +41,13 @@ const NORTH: f64 = core::f64::consts::FRAC_PI_2;
 
 /// The guard of a station at the origin driving south at 1 m/s, seeing `detections`.
 fn guard_seeing(detections: &[Detection]) -> ZoneGuard {
+    guard_seeing_at(ms(0), detections)
+}
+
+/// The same, scanning at `now`.
+fn guard_seeing_at(now: Timestamp, detections: &[Detection]) -> ZoneGuard {
     let mut guard = ZoneGuard::new(config()).unwrap();
-    guard.handle_scan(at(0.0, 0.0), Some((-NORTH, 1.0)), detections);
+    guard.handle_scan(now, at(0.0, 0.0), Some((-NORTH, 1.0)), detections);
     guard
 }
 
@@ -68,7 +73,7 @@ fn a_vehicle_in_the_zone_takes_it_moving_or_not() {
     for (x, y, speed) in [(0.0, 0.0, 0.0), (0.9, -0.9, 0.0), (0.5, 0.0, 1.0)] {
         let guard = guard_seeing(&[vehicle_at(5, x, y, 0.0, speed)]);
         assert_eq!(
-            guard.taken(CROSSROADS, StationId(2), &map, ms(0)),
+            guard.taken(CROSSROADS, StationId(2), &map),
             Some(TrackId(5)),
             "at ({x}, {y})"
         );
@@ -89,7 +94,7 @@ fn a_vehicle_outside_the_zone_that_does_not_drive_in_leaves_it_clear() {
         vehicle_at(8, 0.0, -1.5, NORTH, 0.2),
     ];
     let guard = guard_seeing(&outside);
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
 }
 
 #[test]
@@ -98,13 +103,13 @@ fn of_two_racing_in_the_higher_station_id_gives_way_and_an_unknown_one_is_given_
     let guard = guard_seeing(&[racer]);
     // Nobody's CAM puts a station there: give way.
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &empty_map(), ms(0)),
+        guard.taken(CROSSROADS, StationId(2), &empty_map()),
         Some(TrackId(5))
     );
     for (other, gives_way) in [(1, true), (3, false)] {
         let mut map = empty_map();
         map.handle_cam(ms(0), &cam(other, 0, 0.0, -1.1));
-        let taken = guard.taken(CROSSROADS, StationId(2), &map, ms(0));
+        let taken = guard.taken(CROSSROADS, StationId(2), &map);
         assert_eq!(
             taken.is_some(),
             gives_way,
@@ -119,53 +124,99 @@ fn a_vehicle_that_would_reach_the_zone_within_the_horizon_is_driving_in() {
     // 1.5 m out at 1 m/s: in the zone in 1.5 s.
     let guard = guard_seeing(&[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)]);
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &map, ms(0)),
+        guard.taken(CROSSROADS, StationId(2), &map),
         Some(TrackId(5))
     );
     let mut map = empty_map();
     map.handle_cam(ms(0), &cam(3, 0, 0.0, -2.5));
     // Named with a higher id, it gives way to this moving station...
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
     // ...but a station standing at its line gives way to it, whatever its id.
     let mut standing = ZoneGuard::new(config()).unwrap();
     standing.handle_scan(
+        ms(0),
         at(0.0, 0.0),
         Some((-NORTH, 0.0)),
         &[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)],
     );
     assert_eq!(
-        standing.taken(CROSSROADS, StationId(2), &map, ms(0)),
+        standing.taken(CROSSROADS, StationId(2), &map),
         Some(TrackId(5))
     );
-    // One behind the station (it drives north here) follows it: not in its way.
+    // One behind a station driving north follows it: not in its way, even unnamed.
     let mut followed = ZoneGuard::new(config()).unwrap();
     followed.handle_scan(
+        ms(0),
         at(0.0, 0.0),
-        Some((NORTH, 0.0)),
+        Some((NORTH, 1.0)),
         &[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)],
     );
-    assert_eq!(followed.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
+    assert_eq!(followed.taken(CROSSROADS, StationId(2), &empty_map()), None);
+    // The same vehicle ahead of a station driving south is in its way.
+    let ahead = guard_seeing(&[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)]);
+    assert_eq!(
+        ahead.taken(CROSSROADS, StationId(2), &empty_map()),
+        Some(TrackId(5))
+    );
+}
+
+#[test]
+fn beacons_lend_no_id_and_an_old_scan_tells_nothing() {
+    // A beacon's CAM puts it where the racer is: the racer stays unnamed, given way to.
+    let guard = guard_seeing(&[vehicle_at(5, 0.0, -1.1, NORTH, 1.0)]);
+    let mut map = empty_map();
+    map.handle_cam(
+        ms(0),
+        &Cam {
+            station_type: StationType::Beacon,
+            ..cam(900, 0, 0.0, -1.1)
+        },
+    );
+    assert_eq!(
+        guard.taken(CROSSROADS, StationId(2), &map),
+        Some(TrackId(5))
+    );
+    // A clear scan is good for its time to live; after it, or with none, the grant waits.
+    let clear = guard_seeing(&[]);
+    assert_eq!(
+        clear.clearance(CROSSROADS, StationId(2), &map, ms(499)),
+        Clearance::Go
+    );
+    assert_eq!(
+        clear.clearance(CROSSROADS, StationId(2), &map, ms(500)),
+        Clearance::Blind
+    );
+    let never = ZoneGuard::new(config()).unwrap();
+    assert_eq!(
+        never.clearance(CROSSROADS, StationId(2), &map, ms(0)),
+        Clearance::Blind
+    );
+    // Where the zone is not known, nothing is guarded.
+    assert_eq!(
+        never.clearance(IntersectionId(2), StationId(2), &map, ms(0)),
+        Clearance::Go
+    );
 }
 
 #[test]
 fn a_cam_is_moved_on_by_its_motion_to_name_what_the_sensors_see() {
     // Station 3's CAM put it 1.5 m behind the racer 1.5 s ago, driving north at 1 m/s:
     // it is the racer, and gives way to station 2.
-    let guard = guard_seeing(&[vehicle_at(5, 0.0, -1.1, NORTH, 1.0)]);
+    let guard = guard_seeing_at(ms(1500), &[vehicle_at(5, 0.0, -1.1, NORTH, 1.0)]);
     let mut map = empty_map();
     map.handle_cam(ms(0), &moving(cam(3, 0, 0.0, -2.6), NORTH, 1.0));
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(1500)), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
     // With station 4 just behind it, the map cannot tell which is the racer: give way.
     map.handle_cam(ms(0), &moving(cam(4, 0, 0.0, -3.1), NORTH, 1.0));
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &map, ms(1500)),
+        guard.taken(CROSSROADS, StationId(2), &map),
         Some(TrackId(5))
     );
     // Standing there, it is 1.5 m from the racer: not the racer.
     let mut map = empty_map();
     map.handle_cam(ms(0), &moving(cam(3, 0, 0.0, -2.6), NORTH, 0.0));
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &map, ms(1500)),
+        guard.taken(CROSSROADS, StationId(2), &map),
         Some(TrackId(5))
     );
 }
@@ -183,41 +234,46 @@ fn people_goods_bad_readings_and_unknown_zones_are_not_the_guards() {
     };
     let broken = vehicle_at(7, f64::NAN, 0.0, 0.0, 0.0);
     let guard = guard_seeing(&[person, goods, broken]);
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
     let guard = guard_seeing(&[vehicle_at(8, 0.0, 0.0, 0.0, 0.0)]);
-    assert_eq!(
-        guard.taken(IntersectionId(2), StationId(2), &map, ms(0)),
-        None
-    );
+    assert_eq!(guard.taken(IntersectionId(2), StationId(2), &map), None);
     // A new scan replaces the last: the vehicle has gone.
     let mut guard = guard;
-    guard.handle_scan(at(0.0, 0.0), None, &[]);
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, ms(0)), None);
+    guard.handle_scan(ms(0), at(0.0, 0.0), None, &[]);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
 }
 
 #[test]
 fn sightings_are_placed_from_where_the_station_was() {
     // From (5, 0), a vehicle 5 m to the west stands at the origin, in the zone.
     let mut guard = ZoneGuard::new(config()).unwrap();
-    guard.handle_scan(at(5.0, 0.0), None, &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)]);
+    guard.handle_scan(
+        ms(0),
+        at(5.0, 0.0),
+        None,
+        &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)],
+    );
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &empty_map(), ms(0)),
+        guard.taken(CROSSROADS, StationId(2), &empty_map()),
         Some(TrackId(5))
     );
-    guard.handle_scan(at(5.0, 3.0), None, &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)]);
-    assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &empty_map(), ms(0)),
-        None
+    guard.handle_scan(
+        ms(0),
+        at(5.0, 3.0),
+        None,
+        &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)],
     );
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &empty_map()), None);
     // At x = -0.4 mm, the station's position says 0: a vehicle seen 1.0004 m east of it
     // stands on the zone's edge, and counts as in.
     guard.handle_scan(
+        ms(0),
         at(-0.0004, 0.0),
         None,
         &[vehicle_at(5, 1.0004, 0.0, 0.0, 0.0)],
     );
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &empty_map(), ms(0)),
+        guard.taken(CROSSROADS, StationId(2), &empty_map()),
         Some(TrackId(5))
     );
 }
@@ -311,6 +367,10 @@ fn the_services_hold_a_grant_while_the_zone_is_taken_and_go_once_it_clears() {
     station.request_crossing(ms(0), request()).unwrap();
     run_until(&mut station, 2000);
     assert_eq!(station.crossing_status(), Status::Granted);
+    // The scan of 0 ms went stale at 500 ms: no news of the zone is no clearance.
+    assert_eq!(station.clearance(), Clearance::Blind);
+    let _ = clearances(&mut station);
+    station.handle_scan(ms(2000), &[stranger]).unwrap();
     assert_eq!(station.clearance(), Clearance::Taken(TrackId(9)));
     assert_eq!(clearances(&mut station), [Clearance::Taken(TrackId(9))]);
     // The stranger has left.

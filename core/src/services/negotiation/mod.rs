@@ -149,6 +149,10 @@ pub enum NegotiationError {
     /// There is no request to cancel.
     #[error("no request under way")]
     Idle,
+    /// The station sends nothing (`ServicesConfig::transmit` is off), so it cannot ask:
+    /// the others would never hear its request.
+    #[error("the station does not transmit: it cannot negotiate")]
+    Mute,
 }
 
 /// The intersection negotiation of one station: a vehicle's own requests, its answers to
