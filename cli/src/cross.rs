@@ -2,25 +2,21 @@
 //! its negotiation, one JSON line per step, on stdout: to try an intersection's set-up
 //! from a laptop, and for the fault tests (cli/tests/command/faults.rs), which freeze and kill it.
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::time::Duration;
 
 use clap::{Args, ValueEnum};
-use coop::Station;
 use coop::codes::{Direction, StationType};
 use coop::ids::{EntryArm, IntersectionId, StationId, TaskPriority, Urgency};
-use coop::nalgebra::Point2;
-use coop::position::Position;
-use coop::security::Security;
 use coop::services::negotiation::{
     CrossingRequest, NegotiationConfig, NegotiationError, NegotiationEvent, Policy, Revocation,
 };
-use coop::services::{ServiceEvent, Services, ServicesConfig};
+use coop::services::{ServiceEvent, ServicesConfig};
 use coop::units::Eta;
 use coop::{ManeuverContainer, Runtime};
 
 use super::CliError;
-use super::net::{NetworkArgs, Role, runtime, unix_now};
+use super::net::{NetworkArgs, Role, roster, runtime, start_at_origin, unix_now};
 
 #[derive(Debug, Args)]
 pub(super) struct CrossArgs {
@@ -81,46 +77,6 @@ enum PolicyArg {
 
 fn parse_direction(text: &str) -> Result<Direction, String> {
     Direction::from_name(text).ok_or_else(|| format!("{text:?}: straight, left or right"))
-}
-
-/// A station with `config`'s services on the network `network` gives, at the site's
-/// origin (where a vehicle that only negotiates, or a supervisor, says it is).
-pub(super) async fn start_at_origin(
-    network: &NetworkArgs,
-    id: StationId,
-    station_type: StationType,
-    security: Option<Security>,
-    config: ServicesConfig,
-) -> Result<Runtime, CliError> {
-    let station = Station::builder(network.site(), id)
-        .station_type(station_type)
-        .security(security)
-        .zenoh(network.zenoh_config())
-        .build()
-        .await?;
-    let core =
-        Services::new(config, id, station_type).map_err(|e| CliError::Usage(e.to_string()))?;
-    let runtime = Runtime::start(station, core)
-        .map_err(|e| CliError::Usage(format!("the station's runtime: {e}")))?;
-    runtime.pose(
-        Position::from_metres(Point2::new(0.0, 0.0))
-            .map_err(|e| CliError::Usage(format!("the origin: {e}")))?,
-        None,
-    );
-    Ok(runtime)
-}
-
-/// The site's stations as `--stations` lists them, or else as the security roster does;
-/// `None` where neither does.
-pub(super) fn roster(
-    stations: Option<&[u32]>,
-    security: Option<&Security>,
-) -> Option<BTreeSet<StationId>> {
-    match (stations, security) {
-        (Some(ids), _) => Some(ids.iter().map(|&id| StationId(id)).collect()),
-        (None, Some(security)) => Some(security.roster.members().keys().copied().collect()),
-        (None, None) => None,
-    }
 }
 
 /// How often the vehicle looks at its clock between events.

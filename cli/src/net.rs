@@ -1,12 +1,19 @@
-//! The options every command that joins the network shares, and the runtime they run on.
+//! The options every command that joins the network shares, the runtime they run on, and
+//! the station a command that negotiates starts with them.
 
+use std::collections::BTreeSet;
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use coop::ZenohConfig;
+use coop::codes::StationType;
+use coop::ids::StationId;
+use coop::nalgebra::Point2;
+use coop::position::Position;
 pub(super) use coop::security::Role;
 use coop::security::{SecureOptions, SecureOptionsError, Security};
+use coop::services::{Services, ServicesConfig};
 use coop::transport::zenoh::Mode;
+use coop::{Runtime, Station, ZenohConfig};
 
 use super::CliError;
 
@@ -115,4 +122,44 @@ pub(super) fn unix_now() -> std::time::Duration {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .unwrap_or_default()
+}
+
+/// A station with `config`'s services on the network `network` gives, at the site's
+/// origin (where a vehicle that only negotiates, or a supervisor, says it is).
+pub(super) async fn start_at_origin(
+    network: &NetworkArgs,
+    id: StationId,
+    station_type: StationType,
+    security: Option<Security>,
+    config: ServicesConfig,
+) -> Result<Runtime, CliError> {
+    let station = Station::builder(network.site(), id)
+        .station_type(station_type)
+        .security(security)
+        .zenoh(network.zenoh_config())
+        .build()
+        .await?;
+    let core =
+        Services::new(config, id, station_type).map_err(|e| CliError::Usage(e.to_string()))?;
+    let runtime = Runtime::start(station, core)
+        .map_err(|e| CliError::Usage(format!("the station's runtime: {e}")))?;
+    runtime.pose(
+        Position::from_metres(Point2::new(0.0, 0.0))
+            .map_err(|e| CliError::Usage(format!("the origin: {e}")))?,
+        None,
+    );
+    Ok(runtime)
+}
+
+/// The site's stations as `--stations` lists them, or else as the security roster does;
+/// `None` where neither does.
+pub(super) fn roster(
+    stations: Option<&[u32]>,
+    security: Option<&Security>,
+) -> Option<BTreeSet<StationId>> {
+    match (stations, security) {
+        (Some(ids), _) => Some(ids.iter().map(|&id| StationId(id)).collect()),
+        (None, Some(security)) => Some(security.roster.members().keys().copied().collect()),
+        (None, None) => None,
+    }
 }

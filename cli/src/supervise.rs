@@ -14,8 +14,7 @@ use coop::services::ServicesConfig;
 use coop::services::negotiation::{NegotiationConfig, Policy};
 
 use super::CliError;
-use super::cross::{roster, start_at_origin};
-use super::net::{NetworkArgs, Role, runtime, unix_now};
+use super::net::{NetworkArgs, Role, roster, runtime, start_at_origin, unix_now};
 
 #[derive(Debug, Args)]
 pub(super) struct SuperviseArgs {
