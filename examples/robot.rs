@@ -102,6 +102,9 @@ async fn main() -> Result<(), Error> {
     let mut waited_at_intersection = 0.0;
     let dt = TICK.as_secs_f64();
     let mut ticker = tokio::time::interval(TICK);
+    // Its way: along the aisle to its end. The lookout watches it for what others report
+    // (a CAM, a camera's CPM) before the lidar can see it.
+    robot.route(&[Point2::new(AISLE_END, 0.0)]);
     while x < AISLE_END {
         ticker.tick().await;
         let mut speed = match robot.advice() {

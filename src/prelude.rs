@@ -15,7 +15,7 @@ pub use crate::services::cp::Detection;
 pub use crate::services::den::EventReport;
 pub use crate::services::guard::{GuardConfig, Zone};
 pub use crate::services::negotiation::{CrossingRequest, NegotiationEvent, Policy};
-pub use crate::services::{Advice, Clearance, ServiceEvent, Services, ServicesConfig};
+pub use crate::services::{Advice, Clearance, Hazard, ServiceEvent, Services, ServicesConfig};
 pub use crate::units::*;
 pub use crate::{
     AckMcm, Cam, Cpm, Denm, DenmMessageType, Destinater, ManagementContainer, ManeuverContainer,

@@ -37,11 +37,12 @@ use coop_core::ids::RequestId;
 use coop_core::ids::{ActionId, StationId};
 use coop_core::keys::Selection;
 use coop_core::message::{Message, MessageKind, Motion};
+use coop_core::nalgebra::Point2;
 use coop_core::position::Position;
 use coop_core::services::cp::Detection;
 use coop_core::services::den::{DenError, EventReport};
 use coop_core::services::negotiation::{CrossingRequest, NegotiationError};
-use coop_core::services::{Advice, Clearance, ScanError, ServiceEvent, Services};
+use coop_core::services::{Advice, Clearance, Hazard, ScanError, ServiceEvent, Services};
 use coop_core::units::Timestamp;
 use tokio::sync::{Notify, mpsc, oneshot};
 
@@ -172,6 +173,12 @@ impl Runtime {
             .input(|core, now| core.handle_pose(now, position, motion));
     }
 
+    /// The way the vehicle will drive from where it is, for the lookout from the next
+    /// pose on ([`Services::handle_route`]); empty: straight ahead.
+    pub fn route(&self, route: &[Point2<f64>]) {
+        self.shared.input(|core, _| core.handle_route(route));
+    }
+
     /// A complete sensor scan now.
     ///
     /// # Errors
@@ -262,6 +269,11 @@ impl Runtime {
     /// What the vehicle is advised to do now.
     pub fn advice(&self) -> Advice {
         self.shared.lock().advice()
+    }
+
+    /// What others told the vehicle is on its way, if anything ([`Services::hazard`]).
+    pub fn hazard(&self) -> Option<Hazard> {
+        self.shared.lock().hazard()
     }
 
     /// Whether the vehicle may enter the intersection ahead now: granted, and its own

@@ -204,6 +204,11 @@ impl GenerationTime {
         let ahead = self.0.wrapping_sub(earlier.0);
         ahead != 0 && ahead < 0x8000
     }
+
+    /// Milliseconds from `earlier` to this generation time, modulo 65 536 ms.
+    pub const fn millis_after(self, earlier: GenerationTime) -> u16 {
+        self.0.wrapping_sub(earlier.0)
+    }
 }
 
 /// How much a DENM's information can be trusted: 0 unavailable, 1 lowest ..= 7 highest.

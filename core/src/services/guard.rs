@@ -55,7 +55,7 @@ impl Zone {
 
     /// Whether `point` lies in the zone. A pose is known to the millimetre: a point that
     /// close to the edge counts as inside.
-    fn holds(&self, point: Point2<f64>) -> bool {
+    pub fn holds(&self, point: Point2<f64>) -> bool {
         let at = point - self.centre;
         let reach = self.half_size + POSE_RESOLUTION;
         at.x.abs() <= reach && at.y.abs() <= reach
@@ -254,6 +254,11 @@ impl ZoneGuard {
         }
         self.taken(intersection, own, ldm)
             .map_or(Clearance::Go, Clearance::Taken)
+    }
+
+    /// The zone of `intersection`, if the configuration gives it.
+    pub fn zone(&self, intersection: IntersectionId) -> Option<&Zone> {
+        self.config.zones.get(&intersection)
     }
 
     /// When the last scan stops telling anything at `intersection`: `None` without a scan,

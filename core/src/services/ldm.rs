@@ -71,9 +71,20 @@ pub struct KnownObject {
     pub object: PerceivedObject,
     /// Where it is on the site.
     pub point: Point2<f64>,
+    /// How it moves (m/s in the site frame), from where its reporter's CPMs put it at
+    /// least [`MOTION_WINDOW_MS`] apart (a CPM carries no speed; closer reports would
+    /// measure the sensor's noise); `None` until then.
+    pub velocity: Option<Vector2<f64>>,
     /// When the report was heard.
     pub heard_at: Timestamp,
+    /// Where and when (generation time) its motion is measured from.
+    anchor: (GenerationTime, Point2<f64>),
 }
+
+/// How far apart two reports of an object must be for its velocity to be measured, ms.
+pub const MOTION_WINDOW_MS: u16 = 500;
+/// Below this speed (m/s) a measured object stands: what a sensor's noise can fake.
+pub const STANDING_SPEED: f64 = 0.2;
 
 /// An active event, from the DEN service.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -299,17 +310,44 @@ impl Ldm {
             return;
         }
         let origin = cpm.current_position.point();
+        let reporter = cpm.station_id;
+        let previous = self.objects.get(&reporter);
         let objects: Vec<KnownObject> = cpm
             .perceived_objects
             .iter()
-            .map(|object| KnownObject {
-                reporter: cpm.station_id,
-                object: *object,
-                point: origin + object.relative_position.vector(),
-                heard_at: now,
+            .map(|object| {
+                let point = origin + object.relative_position.vector();
+                let generated = cpm.generation_time;
+                let before = previous.and_then(|(_, _, before)| {
+                    before.iter().find(|o| o.object.track_id == object.track_id)
+                });
+                let (anchor, velocity) = match before {
+                    None => ((generated, point), None),
+                    Some(then) => {
+                        let millis = generated.millis_after(then.anchor.0);
+                        if millis >= MOTION_WINDOW_MS {
+                            let velocity = (point - then.anchor.1) / (f64::from(millis) / 1000.0);
+                            let velocity = if velocity.norm() < STANDING_SPEED {
+                                Vector2::zeros()
+                            } else {
+                                velocity
+                            };
+                            ((generated, point), Some(velocity))
+                        } else {
+                            (then.anchor, then.velocity)
+                        }
+                    }
+                };
+                KnownObject {
+                    reporter,
+                    object: *object,
+                    point,
+                    velocity,
+                    heard_at: now,
+                    anchor,
+                }
             })
             .collect();
-        let reporter = cpm.station_id;
         let before = self
             .objects
             .insert(reporter, (cpm.generation_time, now, objects))
@@ -534,18 +572,20 @@ fn distance_to_polyline(point: Point2<f64>, route: &[Point2<f64>]) -> f64 {
         [only] => (point - only).norm(),
         _ => route
             .windows(2)
-            .map(|segment| {
-                let (a, b) = (segment[0], segment[1]);
-                let ab = b - a;
-                let t = if ab.norm_squared() > 0.0 {
-                    ((point - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                (point - (a + ab * t)).norm()
-            })
+            .map(|segment| distance_to_segment(point, segment[0], segment[1]))
             .fold(f64::INFINITY, f64::min),
     }
+}
+
+/// The distance from `point` to the segment from `a` to `b`.
+pub(crate) fn distance_to_segment(point: Point2<f64>, a: Point2<f64>, b: Point2<f64>) -> f64 {
+    let ab = b - a;
+    let t = if ab.norm_squared() > 0.0 {
+        ((point - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (point - (a + ab * t)).norm()
 }
 
 #[cfg(test)]

@@ -10,11 +10,12 @@
 //! - [`guard`]: the last defence: a granted vehicle keeps out of a zone its own sensors
 //!   see taken.
 //! - [`ldm`]: the local dynamic map of what a station knows of the others.
+//! - [`lookout`]: what others tell a vehicle about its path before its own sensors see it.
 //! - [`negotiation`]: who crosses an intersection first, over MCM and ACK_MCM.
 //!
 //! [`Services`] owns one of each and wires them: a collision risk the CP service finds
 //! becomes a DENM event of the DEN service; the DEN table's changes update the map; the map
-//! and the risks decide what the vehicle is advised to do ([`Advice`]); the grant and the
+//! the risks and what the lookout finds on the path decide what the vehicle is advised to do ([`Advice`]); the grant and the
 //! guard decide whether it may enter the intersection ahead ([`Clearance`]). See the crate
 //! docs for the drive loop.
 
@@ -25,6 +26,7 @@ pub mod den;
 mod fixtures;
 pub mod guard;
 pub mod ldm;
+pub mod lookout;
 pub mod negotiation;
 
 use std::collections::{BTreeMap, VecDeque};
@@ -37,6 +39,8 @@ use self::den::{
 pub use self::guard::Clearance;
 use self::guard::{GuardConfig, GuardConfigError, ZoneGuard};
 use self::ldm::{Ldm, LdmChange, LdmConfig};
+pub use self::lookout::Hazard;
+use self::lookout::{Lookout, LookoutConfig, LookoutConfigError, Own};
 use self::negotiation::{
     CrossingRequest, NegotiationConfig, NegotiationConfigError, NegotiationError, NegotiationEvent,
     Negotiator, Policy, Status,
@@ -48,6 +52,7 @@ use crate::keys::Topic;
 use crate::message::{Message, Motion};
 use crate::position::Position;
 use crate::units::Timestamp;
+use nalgebra::Point2;
 
 /// The configuration of every service of a station.
 #[derive(Debug, Clone, PartialEq)]
@@ -64,6 +69,8 @@ pub struct ServicesConfig {
     pub negotiation: NegotiationConfig,
     /// The intersections' zones, for the last defence.
     pub guard: GuardConfig,
+    /// How the path ahead is watched for what others report.
+    pub lookout: LookoutConfig,
     /// An active event this close (metres) to the station advises it to slow down.
     pub slow_radius: f64,
     /// Whether the station sends what its services produce; `false`: it sends nothing
@@ -80,6 +87,7 @@ impl ServicesConfig {
         ldm: LdmConfig::DEFAULT,
         negotiation: NegotiationConfig::new(Policy::PriorityRules),
         guard: GuardConfig::DEFAULT,
+        lookout: LookoutConfig::VEHICLE,
         slow_radius: 5.0,
         transmit: true,
     };
@@ -92,6 +100,7 @@ impl ServicesConfig {
         ldm: LdmConfig::DEFAULT,
         negotiation: NegotiationConfig::new(Policy::PriorityRules),
         guard: GuardConfig::DEFAULT,
+        lookout: LookoutConfig::OFF,
         slow_radius: 5.0,
         transmit: true,
     };
@@ -121,6 +130,9 @@ pub enum ServicesConfigError {
     /// The guard's part.
     #[error(transparent)]
     Guard(#[from] GuardConfigError),
+    /// The lookout's part.
+    #[error(transparent)]
+    Lookout(#[from] LookoutConfigError),
     /// The slow radius is not a distance.
     #[error("slow radius {0}: a positive number of metres, or zero")]
     SlowRadius(f64),
@@ -141,9 +153,9 @@ pub enum Advice {
     /// Nothing in the way.
     #[default]
     Proceed,
-    /// An active event is near: slow down.
+    /// An active event is near, or something is or will be on the path ahead: slow down.
     Slow,
-    /// Something is within the safety distance: stop.
+    /// Something is within the safety distance, or on the path within stopping reach: stop.
     Stop,
 }
 
@@ -194,6 +206,10 @@ pub struct Services {
     ldm: Ldm,
     negotiator: Negotiator,
     guard: ZoneGuard,
+    lookout: Lookout,
+    /// What the lookout last found on the path, and when it looked.
+    hazard: Option<Hazard>,
+    looked_at: Option<Timestamp>,
     pose: Option<(Position, Option<Motion>)>,
     /// The DENM event raised for each object at risk.
     risk_events: BTreeMap<TrackId, ActionId>,
@@ -228,6 +244,9 @@ impl Services {
                 origin,
             )?,
             guard: ZoneGuard::new(config.guard.clone())?,
+            lookout: Lookout::new(config.lookout)?,
+            hazard: None,
+            looked_at: None,
             config,
             station_id,
             pose: None,
@@ -250,7 +269,21 @@ impl Services {
         self.pose = Some((position, motion));
         self.ca.handle_pose(now, position, motion);
         self.negotiator.set_position(position);
+        let due = self
+            .looked_at
+            .is_none_or(|at| now.since(at) >= self.config.lookout.interval);
+        if due {
+            self.hazard = self.look_out(now);
+            self.looked_at = Some(now);
+        }
         self.process(now);
+    }
+
+    /// The way the vehicle will drive from where it is (points on the site, nearest
+    /// first), for the lookout from the next pose on; empty: straight ahead. Give it
+    /// again as the vehicle goes, or when it plans a new way.
+    pub fn handle_route(&mut self, route: &[Point2<f64>]) {
+        self.lookout.set_route(route);
     }
 
     /// A complete sensor scan at `now`, from the last pose.
@@ -448,6 +481,13 @@ impl Services {
         self.advice
     }
 
+    /// What the lookout found on the path ahead, if anything: who or what, and where. It
+    /// looks again at the first pose [`LookoutConfig::interval`] (100 ms) after its last
+    /// look, so a vehicle that moves gives its pose at its control rate.
+    pub fn hazard(&self) -> Option<Hazard> {
+        self.hazard
+    }
+
     /// Whether the vehicle may enter the intersection ahead now: granted, and (until it is
     /// committed) its last scan sees no vehicle in the zone or driving into it.
     pub fn clearance(&self) -> Clearance {
@@ -558,8 +598,30 @@ impl Services {
         }
     }
 
+    /// The lookout's hazard for a vehicle that moves (a fixed station has no path).
+    fn look_out(&self, now: Timestamp) -> Option<Hazard> {
+        let (position, Some(motion)) = self.pose? else {
+            return None;
+        };
+        let own = Own {
+            id: self.station_id,
+            point: position.point(),
+            heading: motion.heading.radians(),
+            speed: motion.speed.metres_per_second(),
+        };
+        let granted = match self.negotiator.status() {
+            Status::Granted | Status::Crossing => self
+                .negotiator
+                .current_request()
+                .and_then(|(intersection, _)| self.guard.zone(intersection)),
+            Status::Idle | Status::Waiting => None,
+        };
+        self.lookout.assess(own, &self.ldm, now, granted)
+    }
+
     fn decide(&self) -> Advice {
-        if self.cp.stop_requested() {
+        let lookout = self.hazard.map_or(Advice::Proceed, |hazard| hazard.advice);
+        if self.cp.stop_requested() || lookout == Advice::Stop {
             return Advice::Stop;
         }
         let Some((position, _)) = self.pose else {
@@ -570,7 +632,11 @@ impl Services {
             .ldm
             .events()
             .any(|event| (event.point() - here).norm() <= self.config.slow_radius);
-        if near { Advice::Slow } else { Advice::Proceed }
+        if near || lookout == Advice::Slow {
+            Advice::Slow
+        } else {
+            Advice::Proceed
+        }
     }
 
     fn queue(&mut self, message: Message) {

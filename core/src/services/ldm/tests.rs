@@ -116,6 +116,47 @@ fn a_cpm_replaces_what_its_sender_reported_and_objects_lapse() {
 }
 
 #[test]
+fn an_objects_velocity_comes_from_its_reporters_last_two_cpms() {
+    let mut map = ldm();
+    map.handle_cpm(
+        ms(0),
+        &cpm(7, 65_300, 10.0, 0.0, &[(1, 1.0, 0.0), (2, 0.0, 3.0)]),
+    );
+    assert!(
+        map.objects().all(|o| o.velocity.is_none()),
+        "one report tells no motion"
+    );
+    // 500 ms later across the generation-time wrap (65 300 → 264 ms): track 1 moved
+    // 1 m north, track 2 is new.
+    map.handle_cpm(
+        ms(500),
+        &cpm(7, 65_800, 10.0, 0.0, &[(1, 1.0, 1.0), (3, 0.0, 3.0)]),
+    );
+    let velocity = |map: &Ldm, track| {
+        map.objects()
+            .find(|o| o.object.track_id == TrackId(track))
+            .map(|o| o.velocity)
+    };
+    let one = velocity(&map, 1).flatten().unwrap();
+    assert!((one - Vector2::new(0.0, 2.0)).norm() < 1e-9, "{one}");
+    assert_eq!(velocity(&map, 3), Some(None));
+    // 100 ms on, 1 cm of sensor noise: too close to measure, the last velocity stays.
+    map.handle_cpm(
+        ms(600),
+        &cpm(7, 65_900, 10.0, 0.0, &[(1, 1.01, 1.0), (3, 0.0, 3.0)]),
+    );
+    let one = velocity(&map, 1).flatten().unwrap();
+    assert!((one - Vector2::new(0.0, 2.0)).norm() < 1e-9, "{one}");
+    // Half a second after the last measure, 2 cm further: standing, not creeping.
+    map.handle_cpm(
+        ms(1000),
+        &cpm(7, 66_300, 10.0, 0.0, &[(1, 1.02, 1.0), (3, 0.0, 3.0)]),
+    );
+    assert_eq!(velocity(&map, 1), Some(Some(Vector2::zeros())));
+    assert_eq!(velocity(&map, 3), Some(Some(Vector2::zeros())));
+}
+
+#[test]
 fn the_corridor_ahead_holds_stations_and_objects_nearest_first() {
     let mut map = ldm();
     map.handle_cam(ms(0), &cam(2, 0, 8.0, 0.5)); // ahead, inside
