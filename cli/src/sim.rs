@@ -30,8 +30,8 @@ async fn run_live(
 
 #[derive(Debug, Args)]
 pub(super) struct SimArgs {
-    /// The scenario: built in (bahnes, crossroads, deadlock, obstacles, grid) or a JSON
-    /// file (docs/sim.md).
+    /// The scenario: built in (bahnes, crossroads, deadlock, obstacles, blind-corners,
+    /// grid) or a JSON file (docs/sim.md).
     #[arg(default_value = "bahnes")]
     scenario: String,
     /// How many robots, for the scenarios that let it vary (bahnes, grid; the first N
@@ -183,10 +183,13 @@ pub(super) fn run_command(args: &SimArgs, mut out: impl Write) -> Result<(), Cli
     .map_err(CliError::Io)?;
     writeln!(
         out,
-        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>10} {:>6} {:>7} {:>9} {:>9} {:>9}",
+        "{:<10} {:>5} {:>10} {:>7} {:>5} {:>7} {:>10} {:>9} {:>8} {:>10} {:>6} {:>7} {:>9} {:>9} {:>9}",
         "policy",
         "seed",
         "collisions",
+        "e-stops",
+        "near",
+        "closest",
         "violations",
         "deadlocks",
         "missions",
@@ -285,10 +288,15 @@ fn write_line(out: &mut impl Write, report: &RunReport) -> std::io::Result<()> {
     let policy = report.policy_name();
     writeln!(
         out,
-        "{:<10} {:>5} {:>10} {:>10} {:>9} {:>8} {:>8.2} s {:>6} {:>7} {:>9} {:>9} {:>7.1} s",
+        "{:<10} {:>5} {:>10} {:>7} {:>5} {:>7} {:>10} {:>9} {:>8} {:>8.2} s {:>6} {:>7} {:>9} {:>9} {:>7.1} s",
         policy,
         report.seed,
         report.collisions,
+        report.emergency_stops,
+        report.near_misses,
+        report
+            .closest_m
+            .map_or("-".to_owned(), |m| format!("{:.2}", m.max(0.0))),
         report.conflict_zone_violations + report.entered_without_grant,
         report.deadlocks,
         report.missions_completed,

@@ -26,6 +26,10 @@ pub struct Picture {
     pub walks: Vec<(Point2<f64>, Point2<f64>)>,
     /// Where robots raised alerts for goods they could not pass.
     pub alerts: Vec<Point2<f64>>,
+    /// Shelves: their corners with the least and the greatest x and y.
+    pub shelves: Vec<(Point2<f64>, Point2<f64>)>,
+    /// Ceiling cameras: where each hangs and how far it sees.
+    pub cameras: Vec<(Point2<f64>, f64)>,
 }
 
 /// Colours of robot groups, in order (the paper's red, blue and yellow first).
@@ -41,7 +45,7 @@ const MARGIN: f64 = 2.0;
 pub fn render(map: &Map, picture: &Picture) -> String {
     let (min, max) = bounds(map, picture);
     let width = (max.x - min.x + 2.0 * MARGIN) * SCALE;
-    let height = (max.y - min.y + 2.0 * MARGIN) * SCALE + 58.0;
+    let height = (max.y - min.y + 2.0 * MARGIN) * SCALE + 72.0;
     // Site y grows upwards, SVG y downwards.
     let at = |point: Point2<f64>| {
         (
@@ -68,6 +72,26 @@ pub fn render(map: &Map, picture: &Picture) -> String {
             svg,
             r##"<line x1="{x1:.1}" y1="{y1:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#dcdcdc" stroke-width="{:.1}" stroke-linecap="square"/>"##,
             lane.width * SCALE
+        );
+    }
+    for &(low, high) in &picture.shelves {
+        let ((x, y), (x2, y2)) = (
+            at(Point2::new(low.x, high.y)),
+            at(Point2::new(high.x, low.y)),
+        );
+        let _ = writeln!(
+            svg,
+            r##"<rect x="{x:.1}" y="{y:.1}" width="{:.1}" height="{:.1}" fill="#8a8a8a"/>"##,
+            x2 - x,
+            y2 - y
+        );
+    }
+    for &(centre, range) in &picture.cameras {
+        let (x, y) = at(centre);
+        let _ = writeln!(
+            svg,
+            r##"<circle cx="{x:.1}" cy="{y:.1}" r="{:.1}" fill="#9467bd" fill-opacity="0.06" stroke="#9467bd" stroke-dasharray="6 4"/>"##,
+            range * SCALE
         );
     }
     for intersection in map.intersections() {
@@ -137,9 +161,10 @@ pub fn render(map: &Map, picture: &Picture) -> String {
         "lines: trajectories by group · circles: stops · red crosses: incidents",
         "dashed squares: conflict zones · brown discs: goods",
         "orange triangles: alerts for goods that block a lane · green dots: pedestrian walks",
+        "grey boxes: shelves, which sensors do not see through · purple circle: a camera's view",
     ];
     for (line, text) in legend.iter().enumerate() {
-        let y = height - 36.0 + 14.0 * line as f64;
+        let y = height - 50.0 + 14.0 * line as f64;
         let _ = writeln!(
             svg,
             r##"<text x="10" y="{y:.0}" font-size="11" fill="#404040">{text}</text>"##
@@ -193,6 +218,8 @@ mod tests {
             goods: vec![(Point2::new(5.0, -1.0), 0.4)],
             walks: vec![(Point2::new(6.0, -3.0), Point2::new(6.0, 3.0))],
             alerts: vec![Point2::new(5.0, -1.0)],
+            shelves: vec![(Point2::new(2.0, 2.0), Point2::new(8.0, 8.0))],
+            cameras: vec![(Point2::origin(), 6.0)],
         };
         let svg = render(&map, &picture);
         assert!(svg.starts_with("<svg ") && svg.ends_with("</svg>\n"));
@@ -201,6 +228,13 @@ mod tests {
         assert_eq!(svg.matches(r#"r="4""#).count(), 1, "one stop");
         assert_eq!(svg.matches("<path ").count(), 2, "one incident, one alert");
         assert_eq!(svg.matches("#7f4f24").count(), 1, "one goods");
+        assert_eq!(svg.matches("#8a8a8a").count(), 1, "one shelf");
+        // A shelf 6 m a side at 20 px/m, its top-left corner at (2, 8) on the site.
+        assert!(
+            svg.contains(r#"x="280.0" y="110.0" width="120.0" height="120.0""#),
+            "{svg}"
+        );
+        assert_eq!(svg.matches(r#"r="120.0""#).count(), 1, "the camera's range");
         assert_eq!(svg.matches("<line ").count(), 9, "lanes and a walk");
         assert!(
             svg.contains("crossroads &lt;priority&gt;"),

@@ -19,6 +19,14 @@ pub struct RunReport {
     pub seed: u64,
     /// Bodies that touched.
     pub collisions: u64,
+    /// Times a robot's safety stop braked harder than its service brake could.
+    pub emergency_stops: u64,
+    /// A moving robot and another robot or a person that came within 0.25 m (edge to
+    /// edge) without touching, once per pair per approach.
+    pub near_misses: u64,
+    /// The least gap, edge to edge, between a moving robot and another robot or a
+    /// person, m (`None`: none came within 1 m).
+    pub closest_m: Option<f64>,
     /// Two robots with conflicting maneuvers in one conflict zone at once.
     pub conflict_zone_violations: u64,
     /// Robots that entered a conflict zone without a grant (the fail-safe rule broken).
@@ -94,6 +102,9 @@ impl RunReport {
             "policy": self.policy_name(),
             "seed": self.seed,
             "collisions": self.collisions,
+            "emergency_stops": self.emergency_stops,
+            "near_misses": self.near_misses,
+            "closest_m": self.closest_m,
             "conflict_zone_violations": self.conflict_zone_violations,
             "entered_without_grant": self.entered_without_grant,
             "deadlocks": self.deadlocks,

@@ -29,7 +29,8 @@ fn coop_sim_into(out: &std::path::Path, args: &[&str]) -> Output {
         .expect("coop runs")
 }
 
-/// The table's rows as (policy, collisions, violations, deadlocks, missions).
+/// The table's rows as (policy, collisions, violations, deadlocks, missions); the
+/// emergency stops, near misses and closest gap between come after collisions.
 fn rows(stdout: &[u8]) -> Vec<(String, u64, u64, u64, u64)> {
     let text = String::from_utf8(stdout.to_vec()).expect("UTF-8");
     text.lines()
@@ -41,9 +42,9 @@ fn rows(stdout: &[u8]) -> Vec<(String, u64, u64, u64, u64)> {
             (
                 cells[0].to_owned(),
                 number(2),
-                number(3),
-                number(4),
-                number(5),
+                number(6),
+                number(7),
+                number(8),
             )
         })
         .collect()
@@ -84,6 +85,29 @@ fn report_json_holds_one_entry_per_policy_and_seed() {
     let runs = report["runs"].as_array().expect("a list of runs");
     assert_eq!(runs.len(), 10);
     let table = rows(&output.stdout);
+    let text = String::from_utf8(output.stdout.clone()).expect("UTF-8");
+    let near: Vec<(u64, u64)> = text
+        .lines()
+        .skip(1)
+        .filter(|line| !line.starts_with("report: "))
+        .map(|line| {
+            let cells: Vec<&str> = line.split_whitespace().collect();
+            (
+                cells[3].parse().expect("e-stops"),
+                cells[4].parse().expect("near misses"),
+            )
+        })
+        .collect();
+    for (run, (emergency, misses)) in runs.iter().zip(&near) {
+        assert_eq!(run["emergency_stops"], *emergency, "{run}");
+        assert_eq!(run["near_misses"], *misses, "{run}");
+        // Within 1 m, or not at all; a near miss is within 0.25 m.
+        let closest = run["closest_m"].as_f64();
+        assert!(closest.is_some() || run["closest_m"].is_null(), "{run}");
+        if *misses > 0 {
+            assert!(closest.is_some_and(|gap| gap < 0.25), "{run}");
+        }
+    }
     for (run, (policy, collisions, violations, _, missions)) in runs.iter().zip(&table) {
         assert_eq!(run["policy"], policy.as_str());
         assert_eq!(run["collisions"], *collisions);

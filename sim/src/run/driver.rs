@@ -17,6 +17,7 @@ use coop::codes::SubCauseCode;
 use coop::ids::{IntersectionId, TaskPriority, TrackId, Urgency};
 use coop::services::cp::Detection;
 use coop::services::den::{EventChange, EventReport};
+use coop::services::lookout::LookoutConfig;
 use coop::services::negotiation::{CrossingRequest, NegotiationEvent, Status};
 use coop::services::{Advice, Clearance, ServiceEvent, Services};
 use coop::units::{Distance, Eta, InformationQuality, ValidityDuration};
@@ -236,8 +237,17 @@ impl Driver {
         {
             return;
         }
-        self.replan = false;
         let along = robot.motion.along;
+        let here = robot.path.pose(along).0;
+        // Swerving round goods, a plan from here would cut back into them: later.
+        let passing = step
+            .goods
+            .iter()
+            .any(|goods| (goods.position - here).norm() < robot.radius + goods.radius + SWERVE);
+        if passing {
+            return;
+        }
+        self.replan = false;
         let Some(leg) = robot.path.leg_at(along).copied() else {
             return;
         };
@@ -245,7 +255,6 @@ impl Driver {
         if !ahead.clone().any(|l| self.blocked.contains(&l.lane)) {
             return;
         }
-        let here = robot.path.pose(along).0;
         match self.plan(step.map, Start::Joining(here, leg.lane), step.report) {
             Some(path) => {
                 tracing::debug!(station = self.station, ?here, from = ?leg.lane, legs = ?path.legs(), crossings = ?path.crossings(), "plans round a blocked lane");
@@ -379,6 +388,13 @@ impl Driver {
                 tracing::trace!(station = self.station, landing = ?robot.path.pose(leg.start).0, "waits to cross over");
             }
         }
+        if let Some(hazard) = step.fleet.look(self.station, Services::hazard) {
+            tracing::trace!(
+                station = self.station,
+                ?hazard,
+                "told of a hazard on its way"
+            );
+        }
         match self.advice {
             Advice::Proceed => {}
             Advice::Slow => command.speed_cap = Some(SLOW_SPEED),
@@ -397,8 +413,20 @@ impl Driver {
                             })
                     })
                 });
+                let told = step
+                    .fleet
+                    .look(self.station, Services::hazard)
+                    .filter(|hazard| hazard.advice == Advice::Stop);
                 if stepping_in {
                     command.hold_at = Some(robot.motion.along);
+                } else if let Some(hazard) = told {
+                    // Told of something on its way within its stopping reach, before its
+                    // sensors see it: it stops short of it on the service brake.
+                    let speed = robot.motion.speed;
+                    let short = (hazard.along - LookoutConfig::VEHICLE.margin)
+                        .max(robot.limits.stopping_distance(speed));
+                    let at = robot.motion.along + short;
+                    command.hold_at = Some(command.hold_at.map_or(at, |hold| hold.min(at)));
                 } else {
                     command.speed_cap = Some(SLOW_SPEED);
                 }
@@ -612,8 +640,9 @@ const LANDING_ROOM_UPSTREAM: f64 = 6.0;
 
 /// Whether the robot can go on crossing over to the first lane of `path` (of width
 /// `width`): no robot in that lane near where it joins it, nor coming up the lane towards
-/// it (which could reach the landing while it crosses over; standing robots included, as
-/// they may start). Robots in other lanes, such as one waiting behind it, do not count.
+/// it (which could reach the landing while it crosses over; standing robots facing along
+/// the lane included, as they may start). Robots in other lanes, such as one waiting
+/// behind it, do not count.
 pub(super) fn landing_clear(path: &Path, robot: &Robot, robots: &Nearby<'_>, width: f64) -> bool {
     let Some(leg) = path.legs().first() else {
         return true;
@@ -628,7 +657,12 @@ pub(super) fn landing_clear(path: &Path, robot: &Robot, robots: &Nearby<'_>, wid
     bodies.iter().all(|body| {
         let offset = body.position - landing;
         let in_lane = offset.dot(&across_lane).abs() < width / 2.0 + body.radius;
-        let room = if offset.dot(&along_lane) < 0.0 {
+        let facing = nalgebra::Vector2::new(body.yaw.cos(), body.yaw.sin());
+        // One upstream that faces across the lane is crossing over itself, out of it: it
+        // will not come up the lane (two turning back past each other would otherwise
+        // wait for each other for good).
+        let coming = facing.dot(&along_lane) > core::f64::consts::FRAC_1_SQRT_2;
+        let room = if offset.dot(&along_lane) < 0.0 && coming {
             LANDING_ROOM_UPSTREAM
         } else {
             LANDING_ROOM

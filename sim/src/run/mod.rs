@@ -19,7 +19,7 @@ use std::time::Duration;
 
 use crate::world::map::NodeId;
 use crate::world::mission::Progress;
-use crate::world::sensors::{Nearby, lidar};
+use crate::world::sensors::{Body, Nearby, in_sight, lidar};
 use crate::world::{Command, NEARBY_CELL, Robot, World};
 use coop::codes::{ObjectClass, StationType};
 use coop::ids::{IntersectionId, StationId};
@@ -143,6 +143,21 @@ async fn drive(
     run.finish().await
 }
 
+/// How far ahead of a robot its station is told its way, m, and in what steps.
+const ROUTE_AHEAD: f64 = 8.0;
+const ROUTE_STEP: f64 = 1.0;
+
+/// The robot's way from where it is, for its station's lookout.
+fn route_ahead(robot: &Robot) -> Vec<Point2<f64>> {
+    let (along, end) = (robot.motion.along, robot.path.length());
+    let steps = (ROUTE_AHEAD / ROUTE_STEP) as usize;
+    (1..=steps)
+        .map(|k| along + k as f64 * ROUTE_STEP)
+        .take_while(|&at| at - ROUTE_STEP < end)
+        .map(|at| robot.path.pose(at.min(end)).0)
+        .collect()
+}
+
 /// A run under way.
 struct Run<'a, F> {
     scenario: &'a Scenario,
@@ -162,6 +177,8 @@ struct Run<'a, F> {
     drivers: Vec<Driver>,
     /// Pairs of robots now inside one zone with conflicting maneuvers.
     in_conflict: Vec<(usize, usize)>,
+    /// The ceiling cameras, each with its station.
+    cameras: Vec<(usize, crate::scenario::Camera)>,
     /// The robots' lidars' noise, drawn as they scan.
     lidar_noise: variation::LidarNoise,
     report: RunReport,
@@ -185,6 +202,7 @@ impl<'a, F: Fleet> Run<'a, F> {
         let mut world = World::default();
         world.obstacles.clone_from(&scenario.goods);
         world.walkers.clone_from(&scenario.walkers);
+        world.shelves.clone_from(&scenario.shelves);
         world
             .obstacles
             .extend(scattered_goods(scenario, options.seed));
@@ -223,12 +241,28 @@ impl<'a, F: Fleet> Run<'a, F> {
                 fleet.input(station, |core, now| core.handle_pose(now, centre, None));
             }
         }
+        let mut cameras = Vec::new();
+        for (index, camera) in scenario.cameras.iter().enumerate() {
+            let id = camera_id(index);
+            let core = Services::new(camera_config(&config), id, StationType::Beacon)?;
+            let keys = security.as_ref().map(|keys| keys.of(id));
+            let station = fleet.add(core, StationType::Beacon, keys).await?;
+            if let Some(tiling) = scenario.tiling {
+                let near = neighbourhood(tiling, camera.at, &[], id);
+                fleet.listen_to(station, &near)?;
+            }
+            let at = position(camera.at);
+            fleet.input(station, |core, now| core.handle_pose(now, at, None));
+            cameras.push((station, *camera));
+        }
         report.picture.goods = world
             .obstacles
             .iter()
             .map(|b| (b.position, b.radius))
             .collect();
         report.picture.walks = world.walkers.iter().map(|w| (w.from, w.to)).collect();
+        report.picture.shelves = world.shelves.iter().map(|s| (s.min, s.max)).collect();
+        report.picture.cameras = cameras.iter().map(|(_, c)| (c.at, c.range)).collect();
         // Before the first step: a station still hearing the whole site would be handed
         // every robot's first messages.
         let mut heard_from = vec![None; scenario.robots.len()];
@@ -261,6 +295,7 @@ impl<'a, F: Fleet> Run<'a, F> {
             world,
             drivers,
             in_conflict: Vec::new(),
+            cameras,
             lidar_noise: variation::LidarNoise::new(options.seed),
             report,
         })
@@ -307,8 +342,14 @@ impl<'a, F: Fleet> Run<'a, F> {
             let (point, heading) = robot.path.pose(robot.motion.along);
             let pose = (position(point), motion(heading, robot.motion.speed));
             let body = robot.body();
-            let mut seen = lidar(&body, nearby.in_range_of(&body, observation), observation);
+            let shelves = &self.world.shelves;
+            let in_view = nearby
+                .in_range_of(&body, observation)
+                .into_iter()
+                .filter(|other| in_sight(body.position, other, shelves));
+            let mut seen = lidar(&body, in_view, observation);
             self.lidar_noise.blur(&mut seen);
+            let route = route_ahead(robot);
             if let Some(tiling) = self.scenario.tiling {
                 let ahead = driver.intersections_ahead(robot);
                 let heard = &mut self.heard_from[index];
@@ -319,6 +360,7 @@ impl<'a, F: Fleet> Run<'a, F> {
                 keep_hearing(context.fleet, tiling, hearer, heard, point, ahead)?;
             }
             context.fleet.input(driver.station, |core, now| {
+                core.handle_route(&route);
                 core.handle_pose(now, pose.0, pose.1);
                 // A detection the core refuses is counted there; the rest is used.
                 let _ = core.handle_scan(now, &seen);
@@ -341,6 +383,20 @@ impl<'a, F: Fleet> Run<'a, F> {
             driver.replan_if_needed(robot, &mut context);
             let priority = self.scenario.robots[index].priority;
             commands.push(driver.drive(robot, &seen, priority, &mut context));
+        }
+        for (station, camera) in &self.cameras {
+            let eye = Body {
+                track_id: coop::ids::TrackId(0),
+                class: ObjectClass::Unknown,
+                position: camera.at,
+                yaw: 0.0,
+                speed: 0.0,
+                radius: 0.0,
+            };
+            let seen = lidar(&eye, nearby.in_range_of(&eye, camera.range), camera.range);
+            self.fleet.input(*station, |core, now| {
+                let _ = core.handle_scan(now, &seen);
+            });
         }
         let collisions = self.world.collisions;
         self.world.step(dt, &commands);
@@ -451,6 +507,9 @@ impl<'a, F: Fleet> Run<'a, F> {
             report.mean_intersection_wait_s = waits.iter().sum::<f64>() / waits.len() as f64;
         }
         report.collisions = self.world.collisions;
+        report.emergency_stops = self.world.emergency_stops;
+        report.near_misses = self.world.near_misses;
+        report.closest_m = self.world.closest;
         report.messages = self.fleet.published();
         report.deliveries = self.fleet.delivered();
         report.traffic = self.fleet.traffic();

@@ -37,6 +37,9 @@ pub(super) fn empty_report(scenario: &Scenario, policy: SimPolicy, seed: u64) ->
         policy,
         seed,
         collisions: 0,
+        emergency_stops: 0,
+        near_misses: 0,
+        closest_m: None,
         conflict_zone_violations: 0,
         entered_without_grant: 0,
         deadlocks: 0,
@@ -195,6 +198,7 @@ impl SiteKeys {
                     .filter(|_| supervisors)
                     .map(|id| (id, StationType::Beacon)),
             )
+            .chain((0..scenario.cameras.len()).map(|k| (camera_id(k), StationType::Beacon)))
             .map(|(id, station_type)| {
                 let key = Self::key(id).verifying_key();
                 (id, Member { station_type, key })
@@ -228,6 +232,22 @@ pub(super) fn robot_id(index: usize) -> StationId {
 
 pub(super) fn supervisor_of(intersection: IntersectionId) -> StationId {
     StationId(SUPERVISOR_ID.0 + u32::from(intersection.0))
+}
+
+/// The station id of camera `index` of the scenario: above every supervisor's.
+pub(super) fn camera_id(index: usize) -> StationId {
+    let index = u32::try_from(index).unwrap_or(u32::MAX >> 2);
+    StationId((SUPERVISOR_ID.0 + (1 << 16)).saturating_add(index))
+}
+
+/// The configuration of a ceiling camera in a run whose robots have `robots`: a beacon
+/// that sends (or not) as the robots do, and never supervises.
+pub(super) fn camera_config(robots: &ServicesConfig) -> ServicesConfig {
+    ServicesConfig {
+        negotiation: robots.negotiation.clone(),
+        transmit: robots.transmit,
+        ..ServicesConfig::BEACON
+    }
 }
 
 /// A station of the fleet that chooses what it hears.

@@ -10,14 +10,14 @@ use crate::world::map::NodeId;
 use crate::world::mission::Mission;
 use crate::world::motion::Limits;
 use crate::world::obstacles::Walker;
-use crate::world::sensors::Body;
+use crate::world::sensors::{Body, Shelf};
 use crate::world::site::{Aisle, Site, SiteError};
 use coop::codes::ObjectClass;
 use coop::ids::TrackId;
 use nalgebra::Point2;
 use serde::Deserialize;
 
-use super::{GOODS_TRACKS, PEDESTRIAN_TRACKS, RobotSpec, Scenario};
+use super::{Camera, GOODS_TRACKS, PEDESTRIAN_TRACKS, RobotSpec, Scenario};
 
 /// Why a scenario file cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -84,6 +84,24 @@ struct File {
     random_goods: usize,
     #[serde(default)]
     pedestrians: Vec<PedestrianFile>,
+    #[serde(default)]
+    shelves: Vec<ShelfFile>,
+    #[serde(default)]
+    cameras: Vec<CameraFile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ShelfFile {
+    min: [f64; 2],
+    max: [f64; 2],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFile {
+    at: [f64; 2],
+    range: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -283,6 +301,24 @@ pub fn parse(text: &str) -> Result<Scenario, ScenarioFileError> {
             )));
         }
     }
+    let finite = |p: [f64; 2]| p.iter().all(|v| v.is_finite());
+    for (index, shelf) in file.shelves.iter().enumerate() {
+        let ordered = shelf.min[0] < shelf.max[0] && shelf.min[1] < shelf.max[1];
+        if !(finite(shelf.min) && finite(shelf.max) && ordered) {
+            return Err(ScenarioFileError::Bad(format!(
+                "shelf {index}: min {:?} must be below and left of max {:?}",
+                shelf.min, shelf.max
+            )));
+        }
+    }
+    for (index, camera) in file.cameras.iter().enumerate() {
+        if !(finite(camera.at) && camera.range.is_finite() && camera.range > 0.0) {
+            return Err(ScenarioFileError::Bad(format!(
+                "camera {index}: range {} is not positive",
+                camera.range
+            )));
+        }
+    }
     let goods = file
         .goods
         .iter()
@@ -310,5 +346,21 @@ pub fn parse(text: &str) -> Result<Scenario, ScenarioFileError> {
         random_goods: file.random_goods,
         walkers,
         tiling: None,
+        shelves: file
+            .shelves
+            .iter()
+            .map(|shelf| Shelf {
+                min: point(shelf.min),
+                max: point(shelf.max),
+            })
+            .collect(),
+        cameras: file
+            .cameras
+            .iter()
+            .map(|camera| Camera {
+                at: point(camera.at),
+                range: camera.range,
+            })
+            .collect(),
     })
 }

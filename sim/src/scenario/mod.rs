@@ -8,7 +8,7 @@ use crate::world::map::{Map, MapError, NodeId};
 use crate::world::mission::Mission;
 use crate::world::motion::Limits;
 use crate::world::obstacles::Walker;
-use crate::world::sensors::Body;
+use crate::world::sensors::{Body, Shelf};
 use crate::world::site::{Aisle, Site, SiteError};
 use coop::codes::ObjectClass;
 use coop::ids::{IntersectionId, TrackId};
@@ -35,6 +35,20 @@ pub struct Scenario {
     /// their tile and hear the tiles within [`AWARENESS_RADIUS`] (and the intersections
     /// there); `None`: everyone hears the whole site.
     pub tiling: Option<Tiling>,
+    /// What the robots' sensors do not see through; none: they see everything in range.
+    pub shelves: Vec<Shelf>,
+    /// Ceiling cameras: beacons that report by CPM what they see.
+    pub cameras: Vec<Camera>,
+}
+
+/// A ceiling camera: an infrastructure beacon that sees every robot and person within its
+/// range, over the shelves, and reports them by CPM.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Where it hangs.
+    pub at: Point2<f64>,
+    /// How far it sees, m.
+    pub range: f64,
 }
 
 /// How far round a robot it hears CAM, CPM and intersection traffic on a tiled site, m:
@@ -85,7 +99,14 @@ pub enum ScenarioError {
 }
 
 /// The scenarios known by name.
-pub const BUILT_IN: [&str; 5] = ["bahnes", "crossroads", "deadlock", "obstacles", "grid"];
+pub const BUILT_IN: [&str; 6] = [
+    "bahnes",
+    "crossroads",
+    "deadlock",
+    "obstacles",
+    "blind-corners",
+    "grid",
+];
 
 /// Track ids of goods start here, pedestrians' at `PEDESTRIAN_TRACKS` (robots count from 1).
 pub const GOODS_TRACKS: u16 = 50_000;
@@ -103,6 +124,7 @@ pub fn by_name(name: &str, robots: Option<usize>) -> Result<Scenario, ScenarioEr
         "crossroads" => on_crossroads("crossroads", &first(CROSSROADS, robots, "crossroads")?),
         "deadlock" => on_crossroads("deadlock", &first(DEADLOCK, robots, "deadlock")?),
         "obstacles" => obstacles(),
+        "blind-corners" => blind_corners(),
         "grid" => grid(robots.unwrap_or(100)),
         _ => Err(ScenarioError::Unknown(name.to_owned())),
     }
@@ -165,6 +187,8 @@ fn on_crossroads(name: &str, trips: &[(usize, usize)]) -> Result<Scenario, Scena
         random_goods: 0,
         walkers: Vec::new(),
         tiling: None,
+        shelves: Vec::new(),
+        cameras: Vec::new(),
     })
 }
 
@@ -294,6 +318,8 @@ pub fn bahnes(robots: usize) -> Result<Scenario, ScenarioError> {
         random_goods: 6,
         walkers: Vec::new(),
         tiling: None,
+        shelves: Vec::new(),
+        cameras: Vec::new(),
     })
 }
 
@@ -389,10 +415,103 @@ pub fn obstacles() -> Result<Scenario, ScenarioError> {
         random_goods: 0,
         walkers,
         tiling: None,
+        shelves: Vec::new(),
+        cameras: Vec::new(),
     })
 }
 
 /// The spacing of the grid's aisles, m.
+/// How far the shelves of `blind-corners` stand from an aisle's centre line, m: 0.2 m
+/// from its edge.
+const SHELF_SETBACK: f64 = 1.7;
+/// Where people cross the main aisle of `blind-corners`, between shelves, m from the centre.
+const WALKWAY: f64 = 5.5;
+
+/// Blind corners: two narrow two-way aisles cross at one busy intersection, shelves up to
+/// their edges on every side, so a robot sees into the other aisle only at the corner.
+/// Four robots shuttle along each aisle through the crossing; two people cross the
+/// east-west aisle from walkways between the shelves, 5.5 m each side of the crossing. A
+/// ceiling camera over the crossing sees all of it.
+pub fn blind_corners() -> Result<Scenario, ScenarioError> {
+    let aisle = |a, b| Aisle {
+        points: points(&[a, b]),
+        lane_width: SIDE_LANE,
+        two_way: true,
+    };
+    let (end, goal) = (20.0, 16.0);
+    let built = Site {
+        aisles: vec![
+            aisle((-end, 0.0), (end, 0.0)),
+            aisle((0.0, -end), (0.0, end)),
+        ],
+        stations: points(&[
+            (-goal, 0.0),
+            (-goal + 4.0, 0.0),
+            (goal, 0.0),
+            (goal - 4.0, 0.0),
+            (0.0, -goal),
+            (0.0, -goal + 4.0),
+            (0.0, goal),
+            (0.0, goal - 4.0),
+        ]),
+        zone_radius: ZONE,
+    }
+    .build()?;
+    let s = &built.stations;
+    // Each shuttles to the far end and back, through the crossing both ways.
+    let robots = (0..8)
+        .map(|k| {
+            let far = k ^ 2;
+            robot(s[k], vec![s[far], s[k]], true, k / 4)
+        })
+        .collect();
+    // Each quadrant's shelves, cut by the walkways.
+    let (near, far, gap) = (SHELF_SETBACK, end - 2.0, 0.5);
+    let mut shelves = Vec::new();
+    for (sx, sy) in [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)] {
+        for (from, to) in [(near, WALKWAY - gap), (WALKWAY + gap, far)] {
+            let (x0, x1) = (sx * from, sx * to);
+            let (y0, y1) = (sy * near, sy * far);
+            shelves.push(Shelf {
+                min: Point2::new(f64::min(x0, x1), f64::min(y0, y1)),
+                max: Point2::new(f64::max(x0, x1), f64::max(y0, y1)),
+            });
+        }
+    }
+    let person = |track: u16, x: f64, from: f64| {
+        Walker::new(
+            Body {
+                track_id: TrackId(track),
+                class: ObjectClass::Pedestrian,
+                position: Point2::new(x, from),
+                yaw: 0.0,
+                speed: 0.0,
+                radius: 0.25,
+            },
+            Point2::new(x, -from),
+            1.0,
+            4.0,
+        )
+    };
+    Ok(Scenario {
+        name: "blind-corners".to_owned(),
+        map: built.map,
+        robots,
+        goods: Vec::new(),
+        random_goods: 0,
+        walkers: vec![
+            person(PEDESTRIAN_TRACKS, -WALKWAY, -5.0),
+            person(PEDESTRIAN_TRACKS + 1, WALKWAY, 5.0),
+        ],
+        tiling: None,
+        shelves,
+        cameras: vec![Camera {
+            at: Point2::origin(),
+            range: 12.0,
+        }],
+    })
+}
+
 const GRID_SPACING: f64 = 10.0;
 
 /// `robots` robots on a square grid of two-way aisles 10 m apart, for scale: M × M
@@ -467,5 +586,7 @@ pub fn grid(robots: usize) -> Result<Scenario, ScenarioError> {
         random_goods: 0,
         walkers: Vec::new(),
         tiling: Tiling::new(GRID_TILE).ok(),
+        shelves: Vec::new(),
+        cameras: Vec::new(),
     })
 }

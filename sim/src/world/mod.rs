@@ -19,7 +19,7 @@ use coop::ids::TrackId;
 use crate::world::motion::{Limits, Motion};
 use crate::world::obstacles::Walker;
 use crate::world::path::Path;
-use crate::world::sensors::{Body, Nearby, free_distance};
+use crate::world::sensors::{Body, Nearby, Shelf, free_distance, in_sight};
 
 /// The side of the cells bodies are filed in to find their neighbours, m.
 pub const NEARBY_CELL: f64 = 4.0;
@@ -30,6 +30,14 @@ pub const RADAR_RANGE: f64 = 8.0;
 pub const FOLLOWING_GAP: f64 = 0.5;
 /// How close to the end of its path a robot has arrived, m.
 pub const ARRIVAL_TOLERANCE: f64 = 0.01;
+/// A moving robot closer than this (edge to edge) to another robot or a person, without
+/// touching, is a near miss: half the gap robots keep to what is ahead, m.
+pub const NEAR_MISS: f64 = FOLLOWING_GAP / 2.0;
+/// Below this speed a robot stands, m/s.
+const MOVING: f64 = 0.05;
+/// A safety stop from this slow is not counted as an emergency stop: either brake stops
+/// the robot within 2 cm (the last creep to a stop point trips it on rounding), m/s.
+const CREEP: f64 = 0.2;
 
 /// One robot driving one path.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,10 +93,27 @@ pub struct World {
     pub obstacles: Vec<Body>,
     /// Pedestrians.
     pub walkers: Vec<Walker>,
+    /// What sensors do not see through.
+    pub shelves: Vec<Shelf>,
     /// Pairs of bodies that touched (counted once per pair per contact).
     pub collisions: u64,
     touching: Vec<(TrackId, TrackId)>,
+    /// Times a robot's safety stop braked harder than its service brake (once per stop).
+    pub emergency_stops: u64,
+    /// Robots braking by their safety stop in the last step.
+    braking_hard: Vec<TrackId>,
+    /// Pairs of a moving robot and a robot or person that came within [`NEAR_MISS`]
+    /// without touching (once per pair per approach).
+    pub near_misses: u64,
+    close: Vec<(TrackId, TrackId)>,
+    /// The least gap (edge to edge) between a moving robot and another robot or a person
+    /// so far, m; `None` before any came within 1 m.
+    pub closest: Option<f64>,
 }
+
+/// Gaps wider than this are not worth keeping as the closest (and looking further costs
+/// a search of more cells round every moving robot), m.
+const CLOSEST_WATCHED: f64 = 1.0;
 
 impl World {
     /// Moves every robot by `dt` seconds under its command (index = robot); a missing
@@ -100,9 +125,12 @@ impl World {
             let command = commands.get(index).copied().unwrap_or_default();
             let along = robot.motion.along;
             let near = nearby.ahead(&robot.path, along, robot.radius, RADAR_RANGE);
+            let here = robot.path.pose(along).0;
+            let shelves = &self.shelves;
             let others = near
                 .into_iter()
-                .filter(|body| body.track_id != robot.track_id);
+                .filter(|body| body.track_id != robot.track_id)
+                .filter(|body| in_sight(here, body, shelves));
             let ahead = free_distance(&robot.path, along, robot.radius, others, RADAR_RANGE)
                 .map(|free| along + (free - FOLLOWING_GAP).max(0.0));
             let stop_at = [ahead, command.hold_at, Some(robot.path.length())]
@@ -110,7 +138,16 @@ impl World {
                 .flatten()
                 .reduce(f64::min);
             let wanted = command.speed_cap.unwrap_or(robot.limits.max_speed);
-            robot.motion.step(dt, &robot.limits, wanted, stop_at);
+            let from = robot.motion.speed;
+            let hard = robot.motion.step(dt, &robot.limits, wanted, stop_at) && from > CREEP;
+            let was = self.braking_hard.contains(&robot.track_id);
+            if hard && !was {
+                tracing::debug!(robot = robot.track_id.0, at = ?here, speed = robot.motion.speed, "emergency stop");
+                self.emergency_stops += 1;
+                self.braking_hard.push(robot.track_id);
+            } else if !hard && was {
+                self.braking_hard.retain(|&t| t != robot.track_id);
+            }
         }
         // Pedestrians see the robots where they are now.
         let bodies = self.bodies();
@@ -149,18 +186,62 @@ impl World {
     }
 
     fn count_collisions(&mut self) {
-        let touching: Vec<(TrackId, TrackId)> = self
-            .contacts()
-            .iter()
-            .map(|(a, b)| (a.track_id.min(b.track_id), a.track_id.max(b.track_id)))
-            .collect();
-        let new = touching
-            .iter()
-            .filter(|pair| !self.touching.contains(pair))
-            .count();
-        self.collisions += u64::try_from(new).unwrap_or(u64::MAX);
+        let touching: Vec<(TrackId, TrackId)> =
+            self.contacts().iter().map(|(a, b)| pair(a, b)).collect();
+        self.collisions += newly(&touching, &self.touching);
         self.touching = touching;
+        self.count_near_misses();
     }
+
+    /// The gaps between moving robots and the robots and people near them: the closest
+    /// so far, and new near misses.
+    fn count_near_misses(&mut self) {
+        let bodies: Vec<Body> = self
+            .robots
+            .iter()
+            .map(Robot::body)
+            .chain(self.walkers.iter().map(|walker| walker.body))
+            .collect();
+        let nearby = Nearby::new(&bodies, NEARBY_CELL);
+        let mut close = Vec::new();
+        for (i, a) in bodies.iter().enumerate().take(self.robots.len()) {
+            if a.speed < MOVING {
+                continue;
+            }
+            let reach = a.radius + nearby.largest_radius() + CLOSEST_WATCHED;
+            for j in nearby.indices_around(a.position, reach) {
+                let b = &bodies[j];
+                if j == i || (j < self.robots.len() && j < i && b.speed >= MOVING) {
+                    continue; // itself, or a pair already looked at from the other side
+                }
+                let gap = (a.position - b.position).norm() - a.radius - b.radius;
+                if gap <= CLOSEST_WATCHED {
+                    self.closest = Some(self.closest.map_or(gap, |c| c.min(gap)));
+                }
+                if (0.0..NEAR_MISS).contains(&gap) {
+                    close.push(pair(a, b));
+                }
+            }
+        }
+        let new = newly(&close, &self.close);
+        if new > 0 && tracing::enabled!(tracing::Level::DEBUG) {
+            let fresh: Vec<_> = close.iter().filter(|p| !self.close.contains(p)).collect();
+            tracing::debug!(pairs = ?fresh, "near miss");
+        }
+        self.near_misses += new;
+        self.close = close;
+    }
+}
+
+/// A pair of bodies, the lower track id first.
+fn pair(a: &Body, b: &Body) -> (TrackId, TrackId) {
+    (a.track_id.min(b.track_id), a.track_id.max(b.track_id))
+}
+
+/// How many of `now` were not in `before`.
+fn newly(now: &[(TrackId, TrackId)], before: &[(TrackId, TrackId)]) -> u64 {
+    let new = now.iter().filter(|pair| !before.contains(pair)).count();
+    u64::try_from(new).unwrap_or(u64::MAX)
 }
 
 #[cfg(test)]
@@ -305,6 +386,57 @@ mod tests {
         assert!(crossed_at.is_some_and(|step| step < 300), "{crossed_at:?}");
         assert!(world.walkers[0].body.position.y < 3.0);
         assert!(world.robots[0].arrived());
+    }
+
+    #[test]
+    fn a_robot_met_too_late_for_the_service_brake_is_an_emergency_stop_and_a_near_miss() {
+        let path = aisle(30.0);
+        let mut fast = robot(2, &path, 3.8, 1.5);
+        fast.motion.speed = 1.5;
+        let mut world = World {
+            robots: vec![robot(1, &path, 5.0, 1.5), fast],
+            ..World::default()
+        };
+        let hold = [
+            Command {
+                hold_at: Some(5.0),
+                speed_cap: None,
+            },
+            Command::default(),
+        ];
+        for _ in 0..40 {
+            world.step(0.05, &hold);
+        }
+        assert_eq!(world.collisions, 0);
+        assert_eq!(
+            world.emergency_stops, 1,
+            "one stop, however many steps it brakes"
+        );
+        assert_eq!(world.near_misses, 1);
+        // 1.5 m/s stops in 0.45 m at 2.5 m/s²: 0.6 - 0.45 + 0.8 short of the other's edge.
+        let closest = world.closest.unwrap();
+        assert!((closest - 0.15).abs() < 0.03, "{closest}");
+        // Driving on at a gentle pace from far enough back is neither.
+        let mut calm = World {
+            robots: vec![robot(1, &path, 10.0, 1.5), robot(2, &path, 0.0, 1.5)],
+            ..World::default()
+        };
+        let hold = [
+            Command {
+                hold_at: Some(10.0),
+                ..hold[0]
+            },
+            hold[1],
+        ];
+        for _ in 0..400 {
+            calm.step(0.05, &hold);
+        }
+        assert_eq!((calm.emergency_stops, calm.near_misses), (0, 0));
+        assert!(
+            calm.closest.is_some_and(|c| c >= FOLLOWING_GAP - 0.05),
+            "{:?}",
+            calm.closest
+        );
     }
 
     #[test]

@@ -36,7 +36,16 @@ impl Limits {
     pub fn stopping_distance(&self, speed: f64) -> f64 {
         speed * speed / (2.0 * self.max_decel)
     }
+
+    /// How hard the safety stop brakes when the service brake would stop too late, m/s²:
+    /// [`EMERGENCY_DECEL`], or the service braking if that is harder.
+    pub fn emergency_decel(&self) -> f64 {
+        EMERGENCY_DECEL.max(self.max_decel)
+    }
 }
+
+/// The deceleration of an AMR's safety-rated stop (its safety field tripped), m/s².
+pub const EMERGENCY_DECEL: f64 = 2.5;
 
 /// Limits that are not positive finite numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Error)]
@@ -55,33 +64,47 @@ pub struct Motion {
 impl Motion {
     /// Advances by `dt` seconds toward `wanted` speed (capped by the limits), so that the
     /// robot can still stop at `stop_at` (a distance along the path) after this step. If
-    /// it is already too late to stop there, it brakes as hard as it can and passes it:
-    /// physics, which the simulator reports rather than hides.
-    pub fn step(&mut self, dt: f64, limits: &Limits, wanted: f64, stop_at: Option<f64>) {
+    /// the service brake would stop too late, the safety stop brakes harder
+    /// ([`Limits::emergency_decel`]), and the step says so (`true`); if even that is too
+    /// late, it passes the point: physics, which the simulator reports rather than hides.
+    pub fn step(&mut self, dt: f64, limits: &Limits, wanted: f64, stop_at: Option<f64>) -> bool {
         if dt <= 0.0 {
-            return;
+            return false;
         }
         let mut target = wanted.clamp(0.0, limits.max_speed);
+        let mut decel = limits.max_decel;
+        let mut emergency = false;
         if let Some(stop_at) = stop_at {
-            target = target.min(self.stoppable_speed(dt, limits, stop_at - self.along));
+            let room = stop_at - self.along;
+            let stoppable = self.stoppable_speed(dt, decel, room);
+            // A little slack: the service brake's own profile meets this exactly.
+            if stoppable < self.speed - decel * dt - 1e-6 {
+                // A safety stop, once tripped, brakes as hard as it can.
+                decel = limits.emergency_decel();
+                emergency = decel > limits.max_decel;
+                target = 0.0;
+            } else {
+                target = target.min(stoppable);
+            }
         }
-        let slowest = (self.speed - limits.max_decel * dt).max(0.0);
+        let slowest = (self.speed - decel * dt).max(0.0);
         let fastest = self.speed + limits.max_accel * dt;
         let next = target.clamp(slowest, fastest);
         if next == 0.0 && self.speed > 0.0 {
             // Stops within the step: travel only the braking distance.
-            let stop_time = (self.speed / limits.max_decel).min(dt);
+            let stop_time = (self.speed / decel).min(dt);
             self.along += self.speed * stop_time / 2.0;
         } else {
             self.along += (self.speed + next) / 2.0 * dt;
         }
         self.speed = next;
+        emergency
     }
 
     /// The highest speed at the end of a `dt` step from which the robot can still stop
-    /// within `distance` of where it is now: v'·dt/2 + v·dt/2 + v'²/(2a) ≤ distance.
-    fn stoppable_speed(&self, dt: f64, limits: &Limits, distance: f64) -> f64 {
-        let a = limits.max_decel;
+    /// within `distance` of where it is now, braking at `a`: v'·dt/2 + v·dt/2 + v'²/(2a) ≤
+    /// distance.
+    fn stoppable_speed(&self, dt: f64, a: f64, distance: f64) -> f64 {
         let room = distance - self.speed * dt / 2.0;
         if room <= 0.0 {
             return 0.0;
@@ -133,24 +156,42 @@ mod tests {
     }
 
     #[test]
-    fn too_late_to_stop_brakes_hard_and_passes() {
-        // 1.5 m/s needs 1.125 m; the line is 0.5 m ahead.
+    fn too_late_for_the_service_brake_the_safety_stop_brakes_harder() {
+        // 1.5 m/s needs 1.125 m at 1 m/s², 0.45 m at 2.5 m/s²; the line is 0.6 m ahead.
         let mut motion = Motion {
             along: 0.0,
             speed: 1.5,
         };
-        motion.step(0.1, &Limits::AMR, 1.5, Some(0.5));
         assert!(
-            (motion.speed - 1.4).abs() < 1e-12,
-            "full braking: {}",
-            motion.speed
+            motion.step(0.1, &Limits::AMR, 1.5, Some(0.6)),
+            "an emergency stop"
         );
-        run_to_rest(&mut motion, 0.1, 0.5);
+        assert!((motion.speed - 1.25).abs() < 1e-12, "{}", motion.speed);
+        run_to_rest(&mut motion, 0.1, 0.6);
+        assert!(motion.along <= 0.6 + 1e-9, "stopped at {}", motion.along);
+        // Even that too late: full safety braking, and it passes.
+        let mut late = Motion {
+            along: 0.0,
+            speed: 1.5,
+        };
+        assert!(late.step(0.1, &Limits::AMR, 1.5, Some(0.2)));
+        assert!((late.speed - 1.25).abs() < 1e-12, "{}", late.speed);
+        run_to_rest(&mut late, 0.1, 0.2);
         assert!(
-            (motion.along - 1.125).abs() < 1e-9,
+            (late.along - 0.45).abs() < 1e-9,
             "stopped at {}",
-            motion.along
+            late.along
         );
+        // A robot whose service brake is the harder has nothing more.
+        let strong = Limits {
+            max_decel: 3.0,
+            ..Limits::AMR
+        };
+        let mut hard = Motion {
+            along: 0.0,
+            speed: 1.5,
+        };
+        assert!(!hard.step(0.1, &strong, 1.5, Some(0.2)));
     }
 
     #[test]
@@ -182,7 +223,8 @@ mod tests {
             let mut motion = Motion { along: 0.0, speed };
             for _ in 0..10_000 {
                 let before = motion;
-                motion.step(dt, &limits, limits.max_speed, Some(stop_at));
+                let emergency = motion.step(dt, &limits, limits.max_speed, Some(stop_at));
+                prop_assert!(!emergency, "{before:?}");
                 prop_assert!(motion.along <= stop_at + 1e-9, "passed: {motion:?}");
                 prop_assert!(motion.speed <= limits.max_speed + 1e-12);
                 prop_assert!(motion.speed - before.speed <= limits.max_accel * dt + 1e-9);

@@ -26,6 +26,58 @@ pub struct Body {
     pub radius: f64,
 }
 
+/// A shelf: a box on the floor, along the site axes, that no sensor sees through (a
+/// ceiling camera looks down over it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shelf {
+    /// Its corner with the least x and y, m.
+    pub min: Point2<f64>,
+    /// Its corner with the greatest x and y, m.
+    pub max: Point2<f64>,
+}
+
+impl Shelf {
+    /// Whether the straight line from `a` to `b` passes through the shelf (the slab test).
+    pub fn blocks(&self, a: Point2<f64>, b: Point2<f64>) -> bool {
+        let (mut enter, mut leave) = (0.0f64, 1.0f64);
+        for axis in 0..2 {
+            let (from, to) = (a[axis], b[axis]);
+            let (low, high) = (self.min[axis], self.max[axis]);
+            let span = to - from;
+            if span.abs() < 1e-12 {
+                if from < low || from > high {
+                    return false;
+                }
+                continue;
+            }
+            let (t0, t1) = ((low - from) / span, (high - from) / span);
+            enter = enter.max(t0.min(t1));
+            leave = leave.min(t0.max(t1));
+            if enter > leave {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// Whether a sensor at `from` sees `body` past `shelves`: the line to its centre, or to
+/// either side of it, is clear.
+pub fn in_sight(from: Point2<f64>, body: &Body, shelves: &[Shelf]) -> bool {
+    if shelves.is_empty() {
+        return true;
+    }
+    let towards = body.position - from;
+    let distance = towards.norm();
+    if distance <= body.radius {
+        return true;
+    }
+    let side = nalgebra::Vector2::new(-towards.y, towards.x) * (body.radius / distance);
+    [body.position, body.position + side, body.position - side]
+        .iter()
+        .any(|&point| shelves.iter().all(|shelf| !shelf.blocks(from, point)))
+}
+
 /// Bodies filed by square cells of the floor, so that "what is near here" costs what is
 /// near, not the size of the world. Queries give bodies in the order of the slice they
 /// were filed from, so that results (and ties) are those of a scan of the whole slice.
@@ -267,6 +319,37 @@ mod tests {
         let far = Nearby::new(&apart, 4.0);
         assert_eq!(far.around(Point2::new(9e6, 3e6), 1.0), [&apart[1]]);
         assert_eq!(far.around(Point2::origin(), 1e7).len(), 2);
+    }
+
+    #[test]
+    fn a_shelf_hides_what_is_behind_it_and_not_what_peeks_past_its_corner() {
+        let shelf = Shelf {
+            min: Point2::new(1.0, 1.0),
+            max: Point2::new(3.0, 3.0),
+        };
+        let origin = Point2::origin();
+        assert!(shelf.blocks(origin, Point2::new(4.0, 4.0)), "through it");
+        assert!(!shelf.blocks(origin, Point2::new(4.0, 0.5)), "below it");
+        assert!(!shelf.blocks(origin, Point2::new(0.5, 0.5)), "short of it");
+        assert!(
+            shelf.blocks(Point2::new(2.0, 0.0), Point2::new(2.0, 5.0)),
+            "straight up"
+        );
+        assert!(
+            !shelf.blocks(Point2::new(0.5, 0.0), Point2::new(0.5, 5.0)),
+            "beside it"
+        );
+        let shelves = [shelf];
+        let hidden = body(2, ObjectClass::Pedestrian, 4.0, 4.0);
+        assert!(!in_sight(origin, &hidden, &shelves));
+        assert!(in_sight(origin, &hidden, &[]));
+        // Its centre is behind the corner, its side is not.
+        let peeking = Body {
+            radius: 0.3,
+            ..body(3, ObjectClass::Iav, 3.2, 1.1)
+        };
+        assert!(shelf.blocks(origin, peeking.position));
+        assert!(in_sight(origin, &peeking, &shelves));
     }
 
     #[test]

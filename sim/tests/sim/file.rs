@@ -89,6 +89,18 @@ fn broken_files_are_refused_with_the_reason() {
         f["pedestrians"] = serde_json::json!([{ "from": [5, -3], "to": [5, 3], "speed": 0 }]);
     });
     assert!(matches!(still, ScenarioFileError::Bad(_)), "{still}");
+    let flat = refused(|f| f["shelves"] = serde_json::json!([{ "min": [3, 2], "max": [1, 4] }]));
+    assert!(flat.to_string().contains("shelf 0"), "{flat}");
+    let blind = refused(|f| f["cameras"] = serde_json::json!([{ "at": [10, 0], "range": -1 }]));
+    assert!(blind.to_string().contains("camera 0"), "{blind}");
+    let seeing = parse(&variant(|f| {
+        f["shelves"] = serde_json::json!([{ "min": [1, 1.5], "max": [9, 8] }]);
+        f["cameras"] = serde_json::json!([{ "at": [10, 0], "range": 12 }]);
+    }))
+    .expect("shelves and a camera");
+    assert_eq!(seeing.shelves.len(), 1);
+    assert_eq!(seeing.shelves[0].max, nalgebra::Point2::new(9.0, 8.0));
+    assert_eq!(seeing.cameras[0].range, 12.0);
     let idle = refused(|f| f["robots"][0]["goals"] = serde_json::json!([]));
     assert!(matches!(idle, ScenarioFileError::NoGoals(0)), "{idle}");
     let missing = load(std::path::Path::new("no/such/file.json")).expect_err("no file");

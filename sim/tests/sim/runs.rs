@@ -80,6 +80,12 @@ async fn without_cooperation_robots_meet_in_the_conflict_zone() {
     for name in ["crossroads", "deadlock"] {
         for baseline in [SimPolicy::None, SimPolicy::Aware] {
             let report = simulate(name, baseline, &SimOptions::default()).await;
+            // Two robots that see each other coming by their CAMs may give way without
+            // negotiating; four at once do not.
+            if (name, baseline) == ("deadlock", SimPolicy::Aware) {
+                assert_eq!(report.collisions, 0, "{report:?}");
+                continue;
+            }
             assert!(
                 report.conflict_zone_violations > 0,
                 "{name}, {baseline:?}: the baseline should show what negotiation prevents: {report:?}"
@@ -376,9 +382,13 @@ fn the_bahnes_plan_enters_at_least_four_intersections_from_different_sides() {
 /// A report's counts, without the picture.
 fn brief(report: &RunReport) -> String {
     format!(
-        "collisions {} violations {} without grant {} deadlocks {} missions {} passed {} \
-         alerts {} turned back {} skipped {} stops {}",
+        "collisions {} emergency stops {} near misses {} closest {:?} violations {} \
+         without grant {} deadlocks {} missions {} passed {} alerts {} turned back {} \
+         skipped {} stops {}",
         report.collisions,
+        report.emergency_stops,
+        report.near_misses,
+        report.closest_m,
         report.conflict_zone_violations,
         report.entered_without_grant,
         report.deadlocks,
@@ -463,4 +473,80 @@ async fn a_seed_varies_every_scenario_and_the_same_seed_replays_it() {
             "{name}: seeds 1 and 2 drove the same"
         );
     }
+}
+
+/// `blind-corners` run `seeds` times under `policy`, with or without its ceiling camera,
+/// and with the robots of the north-south aisle or without (then robots meet only
+/// people): the sums of collisions, emergency stops and near misses, and the closest
+/// approach.
+async fn blind_corners(
+    policy: SimPolicy,
+    camera: bool,
+    crossing_robots: bool,
+    seeds: u64,
+) -> (u64, u64, u64, f64) {
+    let mut scenario = scenario::by_name("blind-corners", None).expect("built in");
+    if !camera {
+        scenario.cameras.clear();
+    }
+    if !crossing_robots {
+        scenario.robots.retain(|robot| robot.group == 0);
+    }
+    let mut sums = (0, 0, 0, f64::INFINITY);
+    for seed in 1..=seeds {
+        let options = SimOptions {
+            seed,
+            ..SimOptions::default()
+        };
+        let report = run(&scenario, policy, &options).await.expect("a run");
+        println!("{policy:?} camera {camera} seed {seed}: {}", brief(&report));
+        sums.0 += report.collisions;
+        sums.1 += report.emergency_stops;
+        sums.2 += report.near_misses;
+        sums.3 = sums.3.min(report.closest_m.unwrap_or(f64::INFINITY));
+        if policy.negotiates() {
+            assert_eq!(report.conflict_zone_violations, 0, "seed {seed}");
+            assert_eq!(report.entered_without_grant, 0, "seed {seed}");
+            assert_eq!(report.deadlocks, 0, "seed {seed}");
+        }
+    }
+    sums
+}
+
+#[tokio::test]
+async fn at_blind_corners_robots_told_what_others_see_brake_hard_less_and_never_touch() {
+    let seeds = 3;
+    let alone = blind_corners(SimPolicy::None, false, true, seeds).await;
+    let aware = blind_corners(SimPolicy::Aware, true, true, seeds).await;
+    let negotiated = blind_corners(SimPolicy::Priority, true, true, seeds).await;
+    println!("sensors alone {alone:?}, aware {aware:?}, negotiated {negotiated:?}");
+    assert!(
+        alone.1 > 0 && alone.0 + alone.2 > 0,
+        "shelves hide what comes: {alone:?}"
+    );
+    for (what, sums) in [("aware", aware), ("negotiated", negotiated)] {
+        assert_eq!(sums.0, 0, "{what}: no collision: {sums:?}");
+        assert!(
+            sums.1 * 3 < alone.1,
+            "{what}: a third of the emergency stops: {sums:?} vs {alone:?}"
+        );
+    }
+    // Aware robots that give way to each other still pass close in the crossing;
+    // negotiated, they cross one at a time: none comes within a near miss.
+    assert_eq!(negotiated.2, 0, "{negotiated:?}");
+    assert!(negotiated.3 >= coop_sim::world::NEAR_MISS, "{negotiated:?}");
+}
+
+#[tokio::test]
+async fn the_camera_shows_robots_the_people_behind_the_shelves() {
+    // One aisle's robots: the people crossing it are all they meet at the corners.
+    let seeds = 3;
+    let seen = blind_corners(SimPolicy::Aware, true, false, seeds).await;
+    let unseen = blind_corners(SimPolicy::Aware, false, false, seeds).await;
+    println!("with the camera {seen:?}, without {unseen:?}");
+    assert_eq!(seen.0, 0, "{seen:?}");
+    assert!(
+        seen.1 + seen.2 < unseen.1 + unseen.2,
+        "with the camera {seen:?}, without {unseen:?}"
+    );
 }
