@@ -103,7 +103,10 @@ fn report_json_holds_one_entry_per_policy_and_seed() {
         assert_eq!(run["near_misses"], *misses, "{run}");
         // Within 1 m, or not at all; a near miss is within 0.25 m.
         let closest = run["closest_m"].as_f64();
-        assert!(closest.is_some() || run["closest_m"].is_null(), "{run}");
+        assert!(
+            closest.is_some_and(|gap| gap <= 1.0) || run["closest_m"].is_null(),
+            "{run}"
+        );
         if *misses > 0 {
             assert!(closest.is_some_and(|gap| gap < 0.25), "{run}");
         }

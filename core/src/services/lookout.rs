@@ -94,7 +94,9 @@ impl LookoutConfig {
     /// # Errors
     /// [`LookoutConfigError`] naming the first value that cannot be right.
     pub fn validate(&self) -> Result<(), LookoutConfigError> {
+        let horizon = self.horizon.as_secs_f64();
         let checks = [
+            ("horizon", horizon, horizon <= MAX_HORIZON),
             ("braking", self.braking, self.braking > 0.0),
             ("margin", self.margin, self.margin >= 0.0),
             ("half width", self.half_width, self.half_width > 0.0),
@@ -161,6 +163,11 @@ pub struct Own {
 
 /// The step of time the lookout follows motion by, s.
 const STEP: f64 = 0.1;
+/// The longest horizon accepted, s: each look follows each other for horizon / step steps.
+const MAX_HORIZON: f64 = 30.0;
+/// How finely the moment another comes within the corridor is found, s: the first step
+/// inside, then the step before it halved 8 times.
+const PRECISION: f64 = STEP / 256.0;
 
 /// One vehicle's lookout: its configuration and the route ahead.
 #[derive(Debug, Clone, PartialEq)]
@@ -191,6 +198,14 @@ impl Lookout {
         }
     }
 
+    /// How far along its way a vehicle at `speed` looks: its stopping reach, or as far as
+    /// it gets within the horizon, and the room, m.
+    fn reach(&self, speed: f64) -> f64 {
+        let c = &self.config;
+        self.stopping_reach(speed)
+            .max(speed * c.horizon.as_secs_f64() + c.margin)
+    }
+
     /// How far the vehicle needs to stop from `speed`: reaction, braking, room, m.
     pub fn stopping_reach(&self, speed: f64) -> f64 {
         let c = &self.config;
@@ -217,7 +232,7 @@ impl Lookout {
         }
         let horizon = c.horizon.as_secs_f64();
         let stop_reach = self.stopping_reach(own.speed);
-        let reach = stop_reach.max(own.speed * horizon + c.margin);
+        let reach = self.reach(own.speed);
         let path = Path::ahead(own, &self.route, reach);
         let moving = own.speed > c.moving_speed;
         let mut nearest: Option<Hazard> = None;
@@ -242,16 +257,26 @@ impl Lookout {
             if same_way {
                 continue; // going the path's way, ahead or behind: the sensors keep the gap
             }
+            // When the vehicle's own footprint gets there: like the other's time, the
+            // moment the two come within the corridor's half width.
             let own_arrival = if moving {
-                along / own.speed
+                (along - c.half_width).max(0.0) / own.speed
             } else {
                 f64::INFINITY
             };
             let gap = c.time_gap.as_secs_f64();
-            let first = own_arrival + gap < in_seconds
-                || (other.station.is_some_and(|id| own.id < id)
-                    && (own_arrival - in_seconds).abs() <= gap
-                    && speed > c.moving_speed);
+            let lead = in_seconds - own_arrival;
+            // The lower id goes first unless clearly behind; the higher one only when
+            // clearly ahead. Each side finds the other's time to within `PRECISION`, so
+            // the lower id's margin is that much narrower twice over: two vehicles never
+            // both go first (and both yield only within that sliver).
+            // Going first by id is safe only where the other, looking as this one does,
+            // sees this one coming: within its horizon and its reach.
+            let seen =
+                own_arrival <= horizon && speed * in_seconds + c.half_width <= self.reach(speed);
+            let lower =
+                other.station.is_some_and(|id| own.id < id) && speed > c.moving_speed && seen;
+            let first = lead > gap || (lower && lead >= -(gap - 2.0 * PRECISION));
             if first {
                 continue;
             }
@@ -266,7 +291,9 @@ impl Lookout {
                 in_seconds,
                 advice,
             };
-            if nearest.is_none_or(|n| along < n.along) {
+            // A stop anywhere outweighs a slow-down nearer.
+            let rank = |h: &Hazard| (h.advice != Advice::Stop, h.along);
+            if nearest.is_none_or(|n| rank(&hazard) < rank(&n)) {
                 nearest = Some(hazard);
             }
         }
@@ -314,12 +341,7 @@ fn others<'a>(
     };
     let vehicles = ldm
         .stations()
-        .filter(|s| {
-            matches!(
-                s.cam.station_type,
-                StationType::Iav | StationType::ManualVehicle
-            )
-        })
+        .filter(|s| is_vehicle(s.cam.station_type))
         .filter(move |s| {
             let age = now.since(s.heard_at).as_secs_f64();
             let speed = s.cam.motion.map_or(0.0, |m| m.speed.metres_per_second());
@@ -378,18 +400,26 @@ fn others<'a>(
     })
 }
 
+/// Whether a station of `station_type` drives (a beacon's CAM, or a pedestrian tag's, is
+/// not a vehicle's).
+fn is_vehicle(station_type: StationType) -> bool {
+    matches!(station_type, StationType::Iav | StationType::ManualVehicle)
+}
+
 /// Whether a CAM puts a vehicle within `distance` of `point` at `now` (moved on by its
 /// motion since it was heard).
 fn heard_by_cam(ldm: &Ldm, point: Point2<f64>, now: Timestamp, distance: f64) -> bool {
-    ldm.stations().any(|s| {
-        let age = now.since(s.heard_at).as_secs_f64();
-        let there = s.cam.motion.map_or(s.point(), |m| {
-            let heading = m.heading.radians();
-            let travel = m.speed.metres_per_second() * age;
-            s.point() + Vector2::new(heading.cos(), heading.sin()) * travel
-        });
-        (there - point).norm() <= distance
-    })
+    ldm.stations()
+        .filter(|s| is_vehicle(s.cam.station_type))
+        .any(|s| {
+            let age = now.since(s.heard_at).as_secs_f64();
+            let there = s.cam.motion.map_or(s.point(), |m| {
+                let heading = m.heading.radians();
+                let travel = m.speed.metres_per_second() * age;
+                s.point() + Vector2::new(heading.cos(), heading.sin()) * travel
+            });
+            (there - point).norm() <= distance
+        })
 }
 
 /// The path ahead as a polyline from the vehicle, cut at `reach` metres.
@@ -454,15 +484,16 @@ impl Path {
             let t = (point - a).dot(&direction);
             let first = index == 0;
             let last = index + 1 == segments;
+            let at = start;
+            start += length;
             if (t < 0.0 && first) || (t > length && last) {
                 continue;
             }
             let t = t.clamp(0.0, length);
             let lateral = (point - (a + direction * t)).norm();
             if best.is_none_or(|(_, l, _)| lateral < l) {
-                best = Some((start + t, lateral, direction));
+                best = Some((at + t, lateral, direction));
             }
-            start += length;
         }
         best
     }
@@ -492,12 +523,27 @@ impl Path {
         if !near {
             return None;
         }
-        (0..=steps).find_map(|step| {
-            let t = (step as f64 * STEP).min(horizon);
+        let inside = |t: f64| {
             let at = point + velocity * t;
             let (along, lateral, direction) = self.place(at)?;
-            (lateral <= half_width).then_some((t, along, direction, at))
-        })
+            (lateral <= half_width).then_some((along, direction, at))
+        };
+        let first = (0..=steps).find(|&k| inside((k as f64 * STEP).min(horizon)).is_some())?;
+        let mut t = (first as f64 * STEP).min(horizon);
+        if first > 0 {
+            // Halve the step before it down to the moment it comes in.
+            let mut outside = (first as f64 - 1.0) * STEP;
+            for _ in 0..8 {
+                let middle = (outside + t) / 2.0;
+                if inside(middle).is_some() {
+                    t = middle;
+                } else {
+                    outside = middle;
+                }
+            }
+        }
+        let (along, direction, at) = inside(t)?;
+        Some((t, along, direction, at))
     }
 }
 

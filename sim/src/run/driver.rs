@@ -388,7 +388,9 @@ impl Driver {
                 tracing::trace!(station = self.station, landing = ?robot.path.pose(leg.start).0, "waits to cross over");
             }
         }
-        if let Some(hazard) = step.fleet.look(self.station, Services::hazard) {
+        if tracing::enabled!(tracing::Level::TRACE)
+            && let Some(hazard) = step.fleet.look(self.station, Services::hazard)
+        {
             tracing::trace!(
                 station = self.station,
                 ?hazard,

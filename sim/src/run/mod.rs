@@ -244,7 +244,11 @@ impl<'a, F: Fleet> Run<'a, F> {
         let mut cameras = Vec::new();
         for (index, camera) in scenario.cameras.iter().enumerate() {
             let id = camera_id(index);
-            let core = Services::new(camera_config(&config), id, StationType::Beacon)?;
+            let core = Services::new(
+                camera_config(&config, camera.range),
+                id,
+                StationType::Beacon,
+            )?;
             let keys = security.as_ref().map(|keys| keys.of(id));
             let station = fleet.add(core, StationType::Beacon, keys).await?;
             if let Some(tiling) = scenario.tiling {

@@ -240,14 +240,17 @@ pub(super) fn camera_id(index: usize) -> StationId {
     StationId((SUPERVISOR_ID.0 + (1 << 16)).saturating_add(index))
 }
 
-/// The configuration of a ceiling camera in a run whose robots have `robots`: a beacon
-/// that sends (or not) as the robots do, and never supervises.
-pub(super) fn camera_config(robots: &ServicesConfig) -> ServicesConfig {
-    ServicesConfig {
+/// The configuration of a ceiling camera that sees `range` metres, in a run whose robots
+/// have `robots`: a beacon that reports what it sees as far as it sees, sends (or not) as
+/// the robots do, and never supervises.
+pub(super) fn camera_config(robots: &ServicesConfig, range: f64) -> ServicesConfig {
+    let mut config = ServicesConfig {
         negotiation: robots.negotiation.clone(),
         transmit: robots.transmit,
         ..ServicesConfig::BEACON
-    }
+    };
+    config.cp.observation_distance = range;
+    config
 }
 
 /// A station of the fleet that chooses what it hears.

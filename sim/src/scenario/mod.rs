@@ -420,11 +420,11 @@ pub fn obstacles() -> Result<Scenario, ScenarioError> {
     })
 }
 
-/// The spacing of the grid's aisles, m.
 /// How far the shelves of `blind-corners` stand from an aisle's centre line, m: 0.2 m
 /// from its edge.
 const SHELF_SETBACK: f64 = 1.7;
-/// Where people cross the main aisle of `blind-corners`, between shelves, m from the centre.
+/// Where people cross the east-west aisle of `blind-corners`, between shelves, m from the
+/// crossing.
 const WALKWAY: f64 = 5.5;
 
 /// Blind corners: two narrow two-way aisles cross at one busy intersection, shelves up to
@@ -512,6 +512,7 @@ pub fn blind_corners() -> Result<Scenario, ScenarioError> {
     })
 }
 
+/// The spacing of the grid's aisles, m.
 const GRID_SPACING: f64 = 10.0;
 
 /// `robots` robots on a square grid of two-way aisles 10 m apart, for scale: M × M

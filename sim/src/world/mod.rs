@@ -218,12 +218,20 @@ impl World {
                 if gap <= CLOSEST_WATCHED {
                     self.closest = Some(self.closest.map_or(gap, |c| c.min(gap)));
                 }
-                if (0.0..NEAR_MISS).contains(&gap) {
+                // Touching pairs are kept too: the contact is a collision, and moving apart
+                // after it is not a new near miss.
+                if gap < NEAR_MISS {
                     close.push(pair(a, b));
                 }
             }
         }
         let new = newly(&close, &self.close);
+        // One that comes in touching at once is a collision only.
+        let touching_now = close
+            .iter()
+            .filter(|p| !self.close.contains(p) && self.touching.contains(p))
+            .count();
+        let new = new - u64::try_from(touching_now).unwrap_or(0).min(new);
         if new > 0 && tracing::enabled!(tracing::Level::DEBUG) {
             let fresh: Vec<_> = close.iter().filter(|p| !self.close.contains(p)).collect();
             tracing::debug!(pairs = ?fresh, "near miss");
@@ -413,7 +421,7 @@ mod tests {
             "one stop, however many steps it brakes"
         );
         assert_eq!(world.near_misses, 1);
-        // 1.5 m/s stops in 0.45 m at 2.5 m/s²: 0.6 - 0.45 + 0.8 short of the other's edge.
+        // 1.5 m/s stops in 0.45 m at 2.5 m/s²: the free 0.6 m less that, 0.15 m.
         let closest = world.closest.unwrap();
         assert!((closest - 0.15).abs() < 0.03, "{closest}");
         // Driving on at a gentle pace from far enough back is neither.

@@ -79,7 +79,7 @@ impl Motion {
             let stoppable = self.stoppable_speed(dt, decel, room);
             // A little slack: the service brake's own profile meets this exactly.
             if stoppable < self.speed - decel * dt - 1e-6 {
-                // A safety stop, once tripped, brakes as hard as it can.
+                // The safety stop brakes as hard as it can, step by step while it must.
                 decel = limits.emergency_decel();
                 emergency = decel > limits.max_decel;
                 target = 0.0;

@@ -545,8 +545,9 @@ async fn the_camera_shows_robots_the_people_behind_the_shelves() {
     let unseen = blind_corners(SimPolicy::Aware, false, false, seeds).await;
     println!("with the camera {seen:?}, without {unseen:?}");
     assert_eq!(seen.0, 0, "{seen:?}");
+    // Told of the people before they step out, robots keep further from them.
     assert!(
-        seen.1 + seen.2 < unseen.1 + unseen.2,
+        seen.2 < unseen.2 && seen.3 > unseen.3,
         "with the camera {seen:?}, without {unseen:?}"
     );
 }

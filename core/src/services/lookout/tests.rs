@@ -57,7 +57,7 @@ fn a_vehicle_coming_round_a_corner_slows_then_stops_the_one_it_will_meet() {
         .unwrap();
     assert_eq!(hazard.what, Occupant::Station(StationId(3)));
     assert!((hazard.along - 4.0).abs() < 0.05, "{hazard:?}");
-    assert!((hazard.in_seconds - 1.4).abs() < 1e-9, "{hazard:?}");
+    assert!((hazard.in_seconds - 1.4).abs() < 1e-3, "{hazard:?}");
     assert_eq!(
         hazard.advice,
         Advice::Slow,
@@ -67,12 +67,13 @@ fn a_vehicle_coming_round_a_corner_slows_then_stops_the_one_it_will_meet() {
         .assess(east(5, 2.0, 1.5), &map, ms(0), None)
         .unwrap();
     assert_eq!(closer.advice, Advice::Stop, "{closer:?}");
-    // One clearly ahead has the way whatever its id: on the path 0.8 s in, 1.9 s before.
-    let lead = map_with(&[moving(cam(9, 0, 4.0, -2.0), NORTH, 1.5)]);
+    // One clearly ahead has the way whatever its id: in the corridor 0.4 s in, this one
+    // 2.1 s in.
+    let lead = map_with(&[moving(cam(9, 0, 4.0, -1.5), NORTH, 1.5)]);
     let hazard = lookout()
         .assess(east(5, 0.0, 1.5), &lead, ms(0), None)
         .unwrap();
-    assert!((hazard.in_seconds - 0.8).abs() < 1e-9, "{hazard:?}");
+    assert!((hazard.in_seconds - 0.4).abs() < 1e-3, "{hazard:?}");
     // The same vehicle heading away from the path is no hazard.
     let away = map_with(&[moving(cam(3, 0, 4.0, -3.0), -NORTH, 1.5)]);
     assert_eq!(
@@ -88,12 +89,12 @@ fn the_cam_is_moved_on_by_its_motion_since_it_was_heard() {
     let hazard = lookout()
         .assess(east(5, 0.0, 1.0), &map, ms(2000), None)
         .unwrap();
-    assert!((hazard.in_seconds - 0.8).abs() < 1e-9, "{hazard:?}");
+    assert!((hazard.in_seconds - 1.1 / 1.5).abs() < 1e-3, "{hazard:?}");
     let then = lookout()
         .assess(east(5, 0.0, 1.0), &map, ms(0), None)
         .unwrap();
     assert!(
-        (then.in_seconds - 2.8).abs() < 1e-9,
+        (then.in_seconds - 4.1 / 1.5).abs() < 1e-3,
         "where it was heard: {then:?}"
     );
 }
@@ -184,7 +185,7 @@ fn a_person_a_camera_sees_walking_towards_the_path_is_yielded_to() {
             track_id: TrackId(1)
         }
     );
-    assert!((hazard.in_seconds - 1.1).abs() < 1e-9, "{hazard:?}");
+    assert!((hazard.in_seconds - 1.1).abs() < 1e-3, "{hazard:?}");
     // A person always has the way, even to a vehicle with the lowest id.
     let mut first = Ldm::new(LdmConfig::DEFAULT, StationId(1));
     first.handle_cpm(ms(0), &report(0, ObjectClass::Pedestrian, 3.0, -2.5));
@@ -199,30 +200,36 @@ fn a_person_a_camera_sees_walking_towards_the_path_is_yielded_to() {
 #[test]
 fn goods_only_slow_the_vehicle_and_the_vehicle_itself_in_a_cpm_is_no_hazard() {
     let mut map = Ldm::new(LdmConfig::DEFAULT, ME);
-    map.handle_cpm(ms(0), &report(0, ObjectClass::Object, 2.0, 0.0));
+    map.handle_cpm(ms(0), &report(0, ObjectClass::Object, 1.2, 0.0));
     let goods = lookout()
         .assess(east(5, 0.0, 1.0), &map, ms(0), None)
         .unwrap();
-    assert_eq!(
-        (goods.advice, goods.along),
-        (Advice::Slow, 2.0),
-        "within stopping reach"
-    );
+    // Within the 1.8 m stopping reach at 1 m/s: a person there would be a stop.
+    assert_eq!((goods.advice, goods.along), (Advice::Slow, 1.2));
+    // A vehicle reported crossing the path 0.3 m ahead of where this one is: itself.
+    let across = |x: f64| {
+        let mut cpm = report(0, ObjectClass::Iav, x, 0.0);
+        let mut objects: Vec<_> = cpm.perceived_objects.as_slice().to_vec();
+        objects[0].yaw_angle = Heading::from_radians(NORTH).unwrap();
+        cpm.perceived_objects = objects.try_into().unwrap();
+        cpm
+    };
     let mut map = Ldm::new(LdmConfig::DEFAULT, ME);
-    map.handle_cpm(ms(0), &report(0, ObjectClass::Iav, 0.2, 0.0));
+    map.handle_cpm(ms(0), &across(0.3));
     assert_eq!(
         lookout().assess(east(5, 0.0, 1.0), &map, ms(0), None),
         None,
         "itself"
     );
-    // Half a second old, from where it was then: 0.7 m behind at 1 m/s.
-    let mut map = Ldm::new(LdmConfig::DEFAULT, ME);
-    map.handle_cpm(ms(0), &report(0, ObjectClass::Iav, 0.2, 0.0));
+    // Half a second old, reported 0.6 m back from where it is now at 1 m/s: itself too;
+    // the same report 1.5 m ahead of it is another vehicle.
     assert_eq!(
-        lookout().assess(east(5, 0.9, 1.0), &map, ms(500), None),
+        lookout().assess(east(5, -0.3, 1.0), &map, ms(500), None),
         None,
-        "itself, then"
+        "then"
     );
+    let other = lookout().assess(east(5, -1.2, 1.0), &map, ms(0), None);
+    assert!(other.is_some(), "another vehicle across the path");
     let mut map = Ldm::new(LdmConfig::DEFAULT, ME);
     map.handle_cpm(ms(0), &report(0, ObjectClass::Pedestrian, 2.0, 0.0));
     assert!(
@@ -248,12 +255,17 @@ fn the_route_carries_the_path_round_a_corner() {
     watch.set_route(&[Point2::new(2.0, 0.0), Point2::new(2.0, 10.0)]);
     let hazard = watch.assess(own, &map, ms(0), None).unwrap();
     assert!((hazard.along - 4.0).abs() < 1e-9, "{hazard:?}");
-    watch.set_route(&[Point2::new(f64::NAN, 0.0)]);
+    // A bad route is straight on: a person 3 m ahead on the straight is found.
+    let mut ahead = Ldm::new(LdmConfig::DEFAULT, ME);
+    ahead.handle_cpm(ms(0), &report(0, ObjectClass::Pedestrian, 3.0, 0.0));
     assert_eq!(
-        watch.assess(own, &map, ms(0), None),
+        watch.assess(own, &ahead, ms(0), None),
         None,
-        "a bad route is straight on"
+        "the turn misses it"
     );
+    watch.set_route(&[Point2::new(f64::NAN, 0.0)]);
+    let straight = watch.assess(own, &ahead, ms(0), None).unwrap();
+    assert!((straight.along - 3.0).abs() < 1e-9, "{straight:?}");
 }
 
 #[test]
@@ -386,4 +398,88 @@ fn the_gap_between_two_segments_is_zero_where_they_cross_and_the_nearest_ends_el
         segment_gap((p(1.0, 1.0), p(1.0, 1.0)), (p(0.0, 0.0), p(2.0, 0.0))),
         1.0
     );
+}
+
+#[test]
+fn of_two_vehicles_heading_for_one_crossing_exactly_one_yields() {
+    // A (id 2) drives east along y = 0, B (id 9) north along x = 0, from many distances
+    // and speeds: each looks at the other's CAM, and never do both go first, nor both
+    // yield.
+    let (a_id, b_id) = (StationId(2), StationId(9));
+    let mut checked = 0;
+    for a_far in [1.2, 1.8, 2.5, 3.2, 4.0] {
+        for b_far in [1.2, 1.8, 2.5, 3.2, 4.0] {
+            for a_speed in [0.5, 1.0, 1.5] {
+                for b_speed in [0.5, 1.0, 1.5] {
+                    let mut a_map = Ldm::new(LdmConfig::DEFAULT, a_id);
+                    let b_cam = moving(cam(b_id.0, 0, 0.0, -b_far), NORTH, b_speed);
+                    a_map.handle_cam(ms(0), &b_cam);
+                    let mut b_map = Ldm::new(LdmConfig::DEFAULT, b_id);
+                    let a_cam = moving(cam(a_id.0, 0, -a_far, 0.0), 0.0, a_speed);
+                    b_map.handle_cam(ms(0), &a_cam);
+                    let a = Own {
+                        id: a_id,
+                        point: Point2::new(-a_far, 0.0),
+                        heading: 0.0,
+                        speed: a_speed,
+                    };
+                    let b = Own {
+                        id: b_id,
+                        point: Point2::new(0.0, -b_far),
+                        heading: NORTH,
+                        speed: b_speed,
+                    };
+                    let a_yields = lookout().assess(a, &a_map, ms(0), None).is_some();
+                    let b_yields = lookout().assess(b, &b_map, ms(0), None).is_some();
+                    let case = (a_far, b_far, a_speed, b_speed);
+                    // Each in the other's reach within the horizon: one must give way.
+                    let reach = |v: f64| (0.3 * v + v * v / 2.0 + 1.0).max(3.0 * v + 1.0);
+                    let soon = |far: f64, v: f64| (far - 0.9) / v < 2.9 && far < reach(v) - 0.1;
+                    if soon(a_far, a_speed) && soon(b_far, b_speed) {
+                        assert!(a_yields || b_yields, "neither yields: {case:?}");
+                        checked += 1;
+                    }
+                    assert!(!(a_yields && b_yields), "both yield: {case:?}");
+                }
+            }
+        }
+    }
+    assert!(checked >= 60, "{checked} cases in reach");
+}
+
+#[test]
+fn a_stop_further_on_outweighs_a_slow_down_nearer() {
+    // Goods 1.2 m ahead (they only slow), a person standing 1.6 m ahead (within the 1.8 m
+    // stopping reach at 1 m/s): the advice is to stop, for the person.
+    let mut cpm = cpm(100, 0, 0.0, 0.0, &[(1, 1.2, 0.0), (2, 1.6, 0.0)]);
+    let mut objects: Vec<_> = cpm.perceived_objects.as_slice().to_vec();
+    objects[1].object_class = ObjectClass::Pedestrian;
+    cpm.perceived_objects = objects.try_into().unwrap();
+    cpm.station_type = crate::codes::StationType::Beacon;
+    let mut map = Ldm::new(LdmConfig::DEFAULT, ME);
+    map.handle_cpm(ms(0), &cpm);
+    let hazard = lookout()
+        .assess(east(5, 0.0, 1.0), &map, ms(0), None)
+        .unwrap();
+    assert_eq!(
+        (hazard.advice, hazard.along),
+        (Advice::Stop, 1.6),
+        "{hazard:?}"
+    );
+}
+
+#[test]
+fn along_a_route_that_turns_back_distances_add_up() {
+    // East 2 m, then back west along y = 1 (a U-turn): a person standing at (1, 1) is
+    // 2 + 1 + 1 = 4 m along, not 2.
+    let mut map = Ldm::new(LdmConfig::DEFAULT, ME);
+    map.handle_cpm(ms(0), &report(0, ObjectClass::Pedestrian, 1.0, 1.0));
+    let mut watch = lookout();
+    watch.set_route(&[
+        Point2::new(2.0, 0.0),
+        Point2::new(2.0, 1.0),
+        Point2::new(-5.0, 1.0),
+    ]);
+    let hazard = watch.assess(east(5, 0.0, 1.5), &map, ms(0), None).unwrap();
+    assert!((hazard.along - 4.0).abs() < 1e-9, "{hazard:?}");
 }
