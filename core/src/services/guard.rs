@@ -322,14 +322,7 @@ impl ZoneGuard {
             )
         });
         let mut near = vehicles.filter(|station| {
-            let mut point = station.point();
-            if let Some(motion) = station.cam.motion {
-                let age = now.since(station.heard_at).as_secs_f64();
-                let heading = motion.heading.radians();
-                let travel = motion.speed.metres_per_second() * age;
-                point += Vector2::new(heading.cos(), heading.sin()) * travel;
-            }
-            (point - sighting.point).norm() <= self.config.match_distance
+            (station.point_at(now) - sighting.point).norm() <= self.config.match_distance
         });
         match (near.next(), near.next()) {
             (Some(station), None) => Some(station.cam.station_id),

@@ -60,6 +60,26 @@ impl KnownStation {
     pub fn point(&self) -> Point2<f64> {
         self.cam.current_position.point()
     }
+
+    /// Its heading (a unit vector in the site frame) and speed (m/s), if its CAM gives them.
+    pub fn motion(&self) -> Option<(Vector2<f64>, f64)> {
+        self.cam.motion.map(|m| {
+            let heading = m.heading.radians();
+            (
+                Vector2::new(heading.cos(), heading.sin()),
+                m.speed.metres_per_second(),
+            )
+        })
+    }
+
+    /// Where it is at `now`: where its CAM put it, moved on by its motion since.
+    pub fn point_at(&self, now: Timestamp) -> Point2<f64> {
+        let age = now.since(self.heard_at).as_secs_f64();
+        match self.motion() {
+            Some((heading, speed)) => self.point() + heading * (speed * age),
+            None => self.point(),
+        }
+    }
 }
 
 /// An object another station perceives.

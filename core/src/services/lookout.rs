@@ -344,19 +344,15 @@ fn others<'a>(
         .filter(|s| is_vehicle(s.cam.station_type))
         .filter(move |s| {
             let age = now.since(s.heard_at).as_secs_f64();
-            let speed = s.cam.motion.map_or(0.0, |m| m.speed.metres_per_second());
-            within(s.point(), speed, age)
+            within(s.point(), s.motion().map_or(0.0, |(_, speed)| speed), age)
         })
         .map(move |s| {
-            let age = now.since(s.heard_at).as_secs_f64();
-            let heading = s.cam.motion.map(|m| unit(m.heading.radians()));
-            let speed = s.cam.motion.map_or(0.0, |m| m.speed.metres_per_second());
-            let velocity = heading.map_or(Vector2::zeros(), |h| h * speed);
+            let motion = s.motion();
             Other {
                 what: Occupant::Station(s.cam.station_id),
-                point: s.point() + velocity * age,
-                velocity,
-                vehicle_heading: heading,
+                point: s.point_at(now),
+                velocity: motion.map_or(Vector2::zeros(), |(heading, speed)| heading * speed),
+                vehicle_heading: motion.map(|(heading, _)| heading),
                 station: Some(s.cam.station_id),
                 goods: false,
                 seen_vehicle: false,
@@ -411,15 +407,7 @@ fn is_vehicle(station_type: StationType) -> bool {
 fn heard_by_cam(ldm: &Ldm, point: Point2<f64>, now: Timestamp, distance: f64) -> bool {
     ldm.stations()
         .filter(|s| is_vehicle(s.cam.station_type))
-        .any(|s| {
-            let age = now.since(s.heard_at).as_secs_f64();
-            let there = s.cam.motion.map_or(s.point(), |m| {
-                let heading = m.heading.radians();
-                let travel = m.speed.metres_per_second() * age;
-                s.point() + Vector2::new(heading.cos(), heading.sin()) * travel
-            });
-            (there - point).norm() <= distance
-        })
+        .any(|s| (s.point_at(now) - point).norm() <= distance)
 }
 
 /// The path ahead as a polyline from the vehicle, cut at `reach` metres.

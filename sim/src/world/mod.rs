@@ -170,49 +170,36 @@ impl World {
     /// The pairs of bodies that touch now.
     pub fn contacts(&self) -> Vec<(Body, Body)> {
         let bodies = self.bodies();
-        let nearby = Nearby::new(&bodies, NEARBY_CELL);
-        let mut contacts = Vec::new();
-        for (i, a) in bodies.iter().enumerate() {
-            let reach = a.radius + nearby.largest_radius();
-            // Each pair once, in the order of a scan of every pair.
-            for j in nearby.indices_around(a.position, reach) {
-                let b = &bodies[j];
-                if j > i && (a.position - b.position).norm() < a.radius + b.radius {
-                    contacts.push((*a, *b));
-                }
-            }
-        }
-        contacts
+        contacts_among(&bodies, &Nearby::new(&bodies, NEARBY_CELL))
     }
 
     fn count_collisions(&mut self) {
-        let touching: Vec<(TrackId, TrackId)> =
-            self.contacts().iter().map(|(a, b)| pair(a, b)).collect();
+        let bodies = self.bodies();
+        let nearby = Nearby::new(&bodies, NEARBY_CELL);
+        let touching: Vec<(TrackId, TrackId)> = contacts_among(&bodies, &nearby)
+            .iter()
+            .map(|(a, b)| pair(a, b))
+            .collect();
         self.collisions += newly(&touching, &self.touching);
         self.touching = touching;
-        self.count_near_misses();
+        self.count_near_misses(&bodies, &nearby);
     }
 
     /// The gaps between moving robots and the robots and people near them: the closest
-    /// so far, and new near misses.
-    fn count_near_misses(&mut self) {
-        let bodies: Vec<Body> = self
-            .robots
-            .iter()
-            .map(Robot::body)
-            .chain(self.walkers.iter().map(|walker| walker.body))
-            .collect();
-        let nearby = Nearby::new(&bodies, NEARBY_CELL);
+    /// so far, and new near misses. `bodies` are [`World::bodies`], filed in `nearby`.
+    fn count_near_misses(&mut self, bodies: &[Body], nearby: &Nearby<'_>) {
+        let robots = self.robots.len();
+        let goods = robots..robots + self.obstacles.len();
         let mut close = Vec::new();
-        for (i, a) in bodies.iter().enumerate().take(self.robots.len()) {
+        for (i, a) in bodies.iter().enumerate().take(robots) {
             if a.speed < MOVING {
                 continue;
             }
             let reach = a.radius + nearby.largest_radius() + CLOSEST_WATCHED;
             for j in nearby.indices_around(a.position, reach) {
                 let b = &bodies[j];
-                if j == i || (j < self.robots.len() && j < i && b.speed >= MOVING) {
-                    continue; // itself, or a pair already looked at from the other side
+                if j == i || goods.contains(&j) || (j < i && b.speed >= MOVING) {
+                    continue; // itself, goods, or a pair already looked at from the other side
                 }
                 let gap = (a.position - b.position).norm() - a.radius - b.radius;
                 if gap <= CLOSEST_WATCHED {
@@ -225,20 +212,33 @@ impl World {
                 }
             }
         }
-        let new = newly(&close, &self.close);
-        // One that comes in touching at once is a collision only.
-        let touching_now = close
+        // New, and not touching at once (that is a collision only).
+        let fresh: Vec<_> = close
             .iter()
-            .filter(|p| !self.close.contains(p) && self.touching.contains(p))
-            .count();
-        let new = new - u64::try_from(touching_now).unwrap_or(0).min(new);
-        if new > 0 && tracing::enabled!(tracing::Level::DEBUG) {
-            let fresh: Vec<_> = close.iter().filter(|p| !self.close.contains(p)).collect();
+            .filter(|p| !self.close.contains(p) && !self.touching.contains(p))
+            .collect();
+        if !fresh.is_empty() {
             tracing::debug!(pairs = ?fresh, "near miss");
         }
-        self.near_misses += new;
+        self.near_misses += u64::try_from(fresh.len()).unwrap_or(u64::MAX);
         self.close = close;
     }
+}
+
+/// The pairs of `bodies` (filed in `nearby`) that touch, each once, in the order of a scan
+/// of every pair.
+fn contacts_among(bodies: &[Body], nearby: &Nearby<'_>) -> Vec<(Body, Body)> {
+    let mut contacts = Vec::new();
+    for (i, a) in bodies.iter().enumerate() {
+        let reach = a.radius + nearby.largest_radius();
+        for j in nearby.indices_around(a.position, reach) {
+            let b = &bodies[j];
+            if j > i && (a.position - b.position).norm() < a.radius + b.radius {
+                contacts.push((*a, *b));
+            }
+        }
+    }
+    contacts
 }
 
 /// A pair of bodies, the lower track id first.
