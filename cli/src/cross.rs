@@ -29,7 +29,7 @@ pub(super) struct CrossArgs {
     /// The arm it comes from.
     #[arg(long, default_value_t = 0)]
     arm: u8,
-    /// Where it goes: straight, left or right.
+    /// Where it goes: straight, left, right or u_turn.
     #[arg(long, default_value = "straight", value_parser = parse_direction)]
     direction: Direction,
     /// The task priority (higher goes first under the priority rules).
@@ -76,7 +76,7 @@ enum PolicyArg {
 }
 
 fn parse_direction(text: &str) -> Result<Direction, String> {
-    Direction::from_name(text).ok_or_else(|| format!("{text:?}: straight, left or right"))
+    Direction::from_name(text).ok_or_else(|| format!("{text:?}: straight, left, right or u_turn"))
 }
 
 /// How often the vehicle looks at its clock between events.

@@ -105,6 +105,8 @@ code_list! {
         Left = 1 => "left",
         /// RIGHT = 2.
         Right = 2 => "right",
+        /// U_TURN = 3; added: back out by the arm it came in by.
+        UTurn = 3 => "u_turn",
     }
 }
 

@@ -22,7 +22,7 @@ CODES = {
     "sensor_type": {"unknown": 0, "lidar": 1, "radar": 2, "camera": 3, "ultrasonic": 4},
     "confidence": {"unknown": 0, "low": 1, "medium": 2, "high": 3},
     "object_class": {"unknown": 0, "pedestrian": 1, "iav": 2, "object": 3},
-    "direction": {"straight": 0, "left": 1, "right": 2},
+    "direction": {"straight": 0, "left": 1, "right": 2, "u_turn": 3},
     "phase": {"request": 0, "crossing": 1, "cleared": 2, "cancelled": 3},
     "reason": {"unspecified": 0, "holding": 1, "higher_priority": 2, "crossing": 3,
                "outdated_request": 4},

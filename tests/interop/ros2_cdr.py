@@ -273,7 +273,7 @@ class Random:
         "ObjectClass": ["unknown", "pedestrian", "iav", "object"],
         "SensorType": ["unknown", "lidar", "radar", "camera", "ultrasonic"],
         "SensorConfidence": ["unknown", "low", "medium", "high"],
-        "Direction": ["straight", "left", "right"],
+        "Direction": ["straight", "left", "right", "u_turn"],
         "ManeuverPhase": ["request", "crossing", "cleared", "cancelled"],
         "AckReason": ["unspecified", "holding", "higher_priority", "crossing", "outdated_request"],
     }

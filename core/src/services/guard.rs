@@ -82,11 +82,15 @@ pub struct GuardConfig {
     /// How long a scan tells where the vehicles are: a grant whose last scan is older is
     /// held (a sensor that stopped, or a station that never scans).
     pub scan_ttl: Duration,
+    /// The braking (m/s²) assumed of others: one driving in that could not stop before
+    /// the zone at this rate is given way to, whatever its id.
+    pub braking: f64,
 }
 
 impl GuardConfig {
     /// No zones yet (the site gives them); a 0.2 m race margin, 0.05 m/s standing, a 2 s
-    /// horizon, detections matched to CAMs within 1 m, and scans good for 500 ms.
+    /// horizon, detections matched to CAMs within 1 m, scans good for 500 ms, and others
+    /// braking at 1 m/s².
     pub const DEFAULT: Self = Self {
         zones: BTreeMap::new(),
         race_margin: 0.2,
@@ -94,6 +98,7 @@ impl GuardConfig {
         horizon: Duration::from_secs(2),
         match_distance: 1.0,
         scan_ttl: Duration::from_millis(500),
+        braking: 1.0,
     };
 
     /// Checks every distance and speed.
@@ -106,6 +111,7 @@ impl GuardConfig {
             ("moving speed", self.moving_speed),
             ("horizon", self.horizon.as_secs_f64()),
             ("match distance", self.match_distance),
+            ("braking", self.braking),
         ];
         let zones = self
             .zones
@@ -238,13 +244,15 @@ impl ZoneGuard {
 
     /// A grant's clearance at `intersection` for station `own` at `now`: `Go` where the
     /// zone is not known; `Blind` without a scan within `scan_ttl`; else `Taken` by what
-    /// [`taken`](Self::taken) finds, or `Go`.
+    /// [`taken`](Self::taken) finds, or `Go`. `alongside` tells which stations may be
+    /// inside with this one.
     pub fn clearance(
         &self,
         intersection: IntersectionId,
         own: StationId,
         ldm: &Ldm,
         now: Timestamp,
+        alongside: impl Fn(StationId) -> bool,
     ) -> Clearance {
         if !self.config.zones.contains_key(&intersection) {
             return Clearance::Go;
@@ -252,7 +260,7 @@ impl ZoneGuard {
         if self.stale_at(intersection).is_none_or(|stale| now >= stale) {
             return Clearance::Blind;
         }
-        self.taken(intersection, own, ldm)
+        self.taken(intersection, own, ldm, alongside)
             .map_or(Clearance::Go, Clearance::Taken)
     }
 
@@ -270,17 +278,22 @@ impl ZoneGuard {
 
     /// The vehicle the last scan saw in the zone of `intersection`, or driving into it
     /// ahead of station `own` (as the map, at the time of the scan, tells the two apart);
-    /// `None` when it saw none, or the zone is not known.
+    /// `None` when it saw none, or the zone is not known. A vehicle the map names as a
+    /// station for which `alongside` is true (one whose claim does not conflict with the
+    /// own, say) does not count: the two may be inside together. One it cannot name counts.
     ///
     /// Driving into it: towards it, faster than `moving_speed`, from within `race_margin`
     /// or close enough to reach it within `horizon`, and not behind this station. A
     /// station standing gives way to such a vehicle; one moving gives way to it unless
-    /// the map names it with a higher station id.
+    /// the map names it with a higher station id and it could still stop before the zone
+    /// (braking at `braking`): one that cannot has committed, and its own guard no longer
+    /// holds it.
     pub fn taken(
         &self,
         intersection: IntersectionId,
         own: StationId,
         ldm: &Ldm,
+        alongside: impl Fn(StationId) -> bool,
     ) -> Option<TrackId> {
         let zone = self.config.zones.get(&intersection)?;
         let now = self.scanned_at?;
@@ -291,6 +304,10 @@ impl ZoneGuard {
         self.sightings
             .iter()
             .find(|s| {
+                let name = self.named(s, ldm, now);
+                if name.is_some_and(&alongside) {
+                    return false;
+                }
                 if zone.holds(s.point) {
                     return true;
                 }
@@ -300,11 +317,13 @@ impl ZoneGuard {
                 let behind = self
                     .own_motion
                     .is_some_and(|(heading, _)| s.offset.dot(&heading) < 0.0);
+                let unstoppable =
+                    gap <= s.speed * s.speed / (2.0 * config.braking) + config.race_margin;
                 s.speed > config.moving_speed
                     && s.heading.dot(&(zone.centre - s.point)) > 0.0
                     && soon
                     && !behind
-                    && (standing || self.named(s, ldm, now).is_none_or(|other| other < own))
+                    && (standing || unstoppable || name.is_none_or(|other| other < own))
             })
             .map(|s| s.track_id)
     }

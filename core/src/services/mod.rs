@@ -568,9 +568,12 @@ impl Services {
         match self.negotiator.status() {
             Status::Crossing => Clearance::Go,
             Status::Granted if self.negotiator.is_committed() => Clearance::Go,
-            Status::Granted => self
-                .guard
-                .clearance(intersection, self.station_id, &self.ldm, now),
+            Status::Granted => {
+                self.guard
+                    .clearance(intersection, self.station_id, &self.ldm, now, |station| {
+                        self.negotiator.crosses_alongside(station, now)
+                    })
+            }
             Status::Idle | Status::Waiting => Clearance::Wait,
         }
     }

@@ -4,6 +4,7 @@
 uint8 STRAIGHT=0
 uint8 LEFT=1
 uint8 RIGHT=2
+uint8 U_TURN=3
 
 uint16 id_intersection  # paper: uint8; widened so that a large site can number all its intersections
 uint8 direction

@@ -109,6 +109,9 @@ const ZONE_MARGIN: f64 = 0.05;
 
 /// How long a robot keeps a grant it cannot use before it gives it back, s.
 const GRANT_PATIENCE: f64 = 1.0;
+/// The same at the head of its queue, standing for another reason (the guard holding it
+/// while the zone clears, goods in its way), s.
+const STALLED_GRANT_PATIENCE: f64 = 5.0;
 
 impl Driver {
     pub(super) fn new(station: usize, progress: Progress, start_after: f64) -> Self {
@@ -198,12 +201,21 @@ impl Driver {
         for _ in 0..self.progress.goals() {
             let goal = self.progress.goal()?;
             let (node, first) = match start {
-                Start::At(node, _) => (node, None),
+                Start::At(node, ..) => (node, None),
                 Start::Joining(_, lane) | Start::TurningBack(_, _, lane) => {
                     (map.lane(lane).to, Some(lane))
                 }
             };
-            match map.route_avoiding(node, goal, &self.blocked, first) {
+            // Driving on from where it arrived, it turns round only inside an
+            // intersection, under a grant; where the aisle leads nowhere else, it turns
+            // round where it stands.
+            let on = match start {
+                Start::At(_, _, Some(arrived)) => {
+                    map.route_avoiding(node, goal, &self.blocked, Some(arrived))
+                }
+                _ => None,
+            };
+            match on.or_else(|| map.route_avoiding(node, goal, &self.blocked, first)) {
                 Some(route) if route.lanes.is_empty() && first.is_none() => {}
                 Some(route) => {
                     let lanes: Vec<LaneId> = first.into_iter().chain(route.lanes).collect();
@@ -212,8 +224,8 @@ impl Driver {
                         lanes,
                     };
                     return Some(match start {
-                        Start::At(node, None) => Path::new(map, node, &route),
-                        Start::At(_, Some(point)) | Start::Joining(point, _) => {
+                        Start::At(node, None, _) => Path::new(map, node, &route),
+                        Start::At(_, Some(point), _) | Start::Joining(point, _) => {
                             Path::joining(map, point, &route)
                         }
                         Start::TurningBack(point, towards, _) => {
@@ -336,6 +348,14 @@ impl Driver {
                 .first()
                 .is_none_or(|c| c.stop_line - first >= TURN_ROOM)
         };
+        // Nor across other goods the radar sees in the other lane: crossing over next to
+        // them, it would stand there for good. Then it looks further back, and ahead,
+        // past them.
+        let goods = step.goods;
+        let clear = |path: &Path| {
+            let reach = path.legs().first().map_or(0.0, |leg| leg.start) + SWERVE;
+            free_distance(path, 0.0, robot.radius, goods, reach).is_none()
+        };
         let mut path = None;
         for back in [SWERVE, SWERVE / 2.0, 0.0] {
             let behind = here - facing * back;
@@ -344,6 +364,24 @@ impl Driver {
             path = candidate;
             if done {
                 break;
+            }
+        }
+        if path.as_ref().is_some_and(|p| !clear(p)) {
+            for back in [
+                SWERVE,
+                SWERVE / 2.0,
+                0.0,
+                2.0 * SWERVE,
+                3.0 * SWERVE,
+                -SWERVE,
+                -2.0 * SWERVE,
+            ] {
+                let behind = here - facing * back;
+                let candidate = self.plan(map, Start::TurningBack(here, behind, reverse), report);
+                if candidate.as_ref().is_some_and(|p| roomy(p) && clear(p)) {
+                    path = candidate;
+                    break;
+                }
             }
         }
         let Some(path) = path else {
@@ -508,10 +546,16 @@ impl Driver {
         }
         let status = fleet.crossing_status(self.station);
         // A grant it cannot use holds up the robot ahead, which waits for it: give it
-        // back and ask again at the head of the queue.
-        if status == Status::Granted && !head && robot.motion.speed < STILL {
+        // back and ask again at the head of the queue. At the head, something else keeps
+        // it standing (goods at its landing, say): after a while, the others go first.
+        if status == Status::Granted && !self.committed && robot.motion.speed < STILL {
             self.blocked_grant += dt;
-            if self.blocked_grant >= GRANT_PATIENCE {
+            let patience = if head {
+                STALLED_GRANT_PATIENCE
+            } else {
+                GRANT_PATIENCE
+            };
+            if self.blocked_grant >= patience {
                 self.blocked_grant = 0.0;
                 let _ = fleet.input(self.station, |core, now| core.cancel_crossing(now));
                 step.report.grants_returned += 1;
@@ -582,9 +626,9 @@ impl Driver {
 /// Where a new path starts.
 #[derive(Debug, Clone, Copy)]
 pub(super) enum Start {
-    /// At a waypoint: where the robot stands if it has driven there (a goal just reached;
-    /// it may turn round to leave), or on the route's first lane (the start of a run).
-    At(NodeId, Option<Point2<f64>>),
+    /// At a waypoint: where the robot stands if it has driven there (a goal just reached,
+    /// by the lane given), or on the route's first lane (the start of a run).
+    At(NodeId, Option<Point2<f64>>, Option<LaneId>),
     /// From a point beside a lane, joining it (a new plan in mid-lane).
     Joining(Point2<f64>, LaneId),
     /// From a point, joining the reverse lane at its point nearest to the second point.
@@ -683,4 +727,86 @@ pub(super) fn of_class(bodies: &[Body], class: ObjectClass) -> Vec<Body> {
         .filter(|body| body.class == class)
         .copied()
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::setup::empty_report;
+    use super::*;
+    use crate::scenario::grid;
+    use crate::world::map::Lane;
+    use crate::world::mission::Mission;
+
+    fn driver_to(goal: NodeId) -> Driver {
+        let mission = Mission {
+            goals: vec![goal],
+            repeat: false,
+        };
+        Driver::new(0, Progress::new(mission), 0.0)
+    }
+
+    #[test]
+    fn a_robot_at_a_goal_in_mid_aisle_drives_on_and_turns_round_only_in_an_intersection() {
+        let scenario = grid(5).unwrap();
+        let map = &scenario.map;
+        let mut report = empty_report(&scenario, SimPolicy::Priority, 1);
+        // Robot 0 starts mid-stretch; its goal is back where it started from, behind it.
+        let spec = &scenario.robots[0];
+        let (start, goal) = (spec.start, spec.mission.goals[0]);
+        let mut driver = driver_to(goal);
+        let there = driver
+            .plan(map, Start::At(start, None, None), &mut report)
+            .unwrap();
+        let arrived = there.legs().last().unwrap().lane;
+        let here = there.pose(there.length()).0;
+        driver = driver_to(start);
+        let back = driver
+            .plan(map, Start::At(goal, Some(here), Some(arrived)), &mut report)
+            .unwrap();
+        let first = map.lane(back.legs()[0].lane);
+        assert_eq!(first.from, goal);
+        assert_ne!(
+            first.to,
+            map.lane(arrived).from,
+            "turned round in the aisle"
+        );
+        assert!(
+            back.legs()[0].start < 1e-9,
+            "no crossing over: {:?}",
+            back.legs()[0]
+        );
+        // It comes back round by an intersection: through a U-turn or round a block.
+        assert!(!back.crossings().is_empty());
+        // Planned as at the start of a run, it would have turned round where it stood.
+        let mut fresh = driver_to(start);
+        let turned = fresh
+            .plan(map, Start::At(goal, Some(here), None), &mut report)
+            .unwrap();
+        assert_eq!(map.lane(turned.legs()[0].lane).to, map.lane(arrived).from);
+        assert_eq!(report.tasks_skipped, 0);
+    }
+
+    #[test]
+    fn at_the_end_of_an_aisle_a_robot_turns_round_where_it_stands() {
+        let waypoints = vec![Point2::new(0.0, 0.0), Point2::new(10.0, 0.0)];
+        let lane = |from, to| Lane {
+            from: NodeId(from),
+            to: NodeId(to),
+            width: 1.5,
+        };
+        let map = Map::new(waypoints, vec![lane(0, 1), lane(1, 0)], vec![]).unwrap();
+        let scenario = grid(1).unwrap();
+        let mut report = empty_report(&scenario, SimPolicy::Priority, 1);
+        let mut driver = driver_to(NodeId(0));
+        let here = Point2::new(10.0, -0.75);
+        let back = driver
+            .plan(
+                &map,
+                Start::At(NodeId(1), Some(here), Some(LaneId(0))),
+                &mut report,
+            )
+            .unwrap();
+        assert_eq!(back.legs()[0].lane, LaneId(1));
+        assert_eq!(report.tasks_skipped, 0);
+    }
 }

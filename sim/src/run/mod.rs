@@ -20,7 +20,7 @@ use std::time::Duration;
 use crate::world::map::NodeId;
 use crate::world::mission::Progress;
 use crate::world::sensors::{Body, Nearby, in_sight, lidar};
-use crate::world::{Command, NEARBY_CELL, Robot, World};
+use crate::world::{Command, NEARBY_CELL, RADAR_RANGE, Robot, World};
 use coop::codes::{ObjectClass, StationType};
 use coop::ids::{IntersectionId, StationId};
 use coop::services::{Services, ServicesConfig};
@@ -215,7 +215,7 @@ impl<'a, F: Fleet> Run<'a, F> {
             let station = fleet.add(core, StationType::Iav, keys).await?;
             let progress = Progress::new(spec.mission.clone());
             let mut driver = Driver::new(station, progress, *start_after);
-            let path = driver.plan(map, Start::At(spec.start, None), &mut report);
+            let path = driver.plan(map, Start::At(spec.start, None, None), &mut report);
             driver.done = path.is_none();
             world.robots.push(Robot {
                 track_id: coop::ids::TrackId(u16::try_from(index + 1).unwrap_or(u16::MAX)),
@@ -339,7 +339,9 @@ impl<'a, F: Fleet> Run<'a, F> {
             fleet: &mut self.fleet,
             report: &mut self.report,
         };
-        let observation = self.config.cp.observation_distance;
+        // The lidar sees as far as the radar; the CP service reports only what is within
+        // its observation distance, and the guard sees across a zone to the far approaches.
+        let observation = self.config.cp.observation_distance.max(RADAR_RANGE);
         let mut commands = Vec::with_capacity(self.drivers.len());
         for (index, driver) in self.drivers.iter_mut().enumerate() {
             let robot = &mut self.world.robots[index];
@@ -472,7 +474,12 @@ impl<'a, F: Fleet> Run<'a, F> {
             report.missions_completed += 1;
             let goal = driver.progress.goal().unwrap_or(NodeId(0));
             driver.progress.reached();
-            match driver.plan(&self.scenario.map, Start::At(goal, Some(here)), report) {
+            let arrived = robot.path.legs().last().map(|leg| leg.lane);
+            match driver.plan(
+                &self.scenario.map,
+                Start::At(goal, Some(here), arrived),
+                report,
+            ) {
                 Some(path) => driver.follow(robot, path),
                 None => driver.done = true,
             }

@@ -165,7 +165,10 @@ pub(super) fn station_config(scenario: &Scenario, policy: SimPolicy) -> Services
         })
         .collect();
     ServicesConfig {
-        negotiation: NegotiationConfig::new(negotiation),
+        negotiation: NegotiationConfig {
+            default_conflicts: scenario.conflicts.clone(),
+            ..NegotiationConfig::new(negotiation)
+        },
         guard: GuardConfig {
             zones,
             ..GuardConfig::DEFAULT

@@ -14,6 +14,7 @@ use crate::world::sensors::{Body, Shelf};
 use crate::world::site::{Aisle, Site, SiteError};
 use coop::codes::ObjectClass;
 use coop::ids::TrackId;
+use coop::services::negotiation::ConflictTable;
 use nalgebra::Point2;
 use serde::Deserialize;
 
@@ -88,6 +89,19 @@ struct File {
     shelves: Vec<ShelfFile>,
     #[serde(default)]
     cameras: Vec<CameraFile>,
+    #[serde(default)]
+    conflicts: ConflictsFile,
+}
+
+/// Which maneuvers conflict at every intersection of a file's site.
+#[derive(Debug, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum ConflictsFile {
+    /// One vehicle inside at a time.
+    #[default]
+    All,
+    /// Crossroads of right-hand lanes: maneuvers that do not cross may be inside together.
+    FourWay,
 }
 
 #[derive(Debug, Deserialize)]
@@ -362,5 +376,9 @@ pub fn parse(text: &str) -> Result<Scenario, ScenarioFileError> {
                 range: camera.range,
             })
             .collect(),
+        conflicts: match file.conflicts {
+            ConflictsFile::All => ConflictTable::All,
+            ConflictsFile::FourWay => ConflictTable::four_way(),
+        },
     })
 }

@@ -13,6 +13,7 @@ use crate::world::site::{Aisle, Site, SiteError};
 use coop::codes::ObjectClass;
 use coop::ids::{IntersectionId, TrackId};
 use coop::keys::Tiling;
+use coop::services::negotiation::ConflictTable;
 use nalgebra::Point2;
 
 /// A site and the robots that work in it.
@@ -39,6 +40,8 @@ pub struct Scenario {
     pub shelves: Vec<Shelf>,
     /// Ceiling cameras: beacons that report by CPM what they see.
     pub cameras: Vec<Camera>,
+    /// Which maneuvers conflict at every intersection.
+    pub conflicts: ConflictTable,
 }
 
 /// A ceiling camera: an infrastructure beacon that sees every robot and person within its
@@ -189,6 +192,7 @@ fn on_crossroads(name: &str, trips: &[(usize, usize)]) -> Result<Scenario, Scena
         tiling: None,
         shelves: Vec::new(),
         cameras: Vec::new(),
+        conflicts: ConflictTable::All,
     })
 }
 
@@ -320,6 +324,7 @@ pub fn bahnes(robots: usize) -> Result<Scenario, ScenarioError> {
         tiling: None,
         shelves: Vec::new(),
         cameras: Vec::new(),
+        conflicts: ConflictTable::All,
     })
 }
 
@@ -417,6 +422,7 @@ pub fn obstacles() -> Result<Scenario, ScenarioError> {
         tiling: None,
         shelves: Vec::new(),
         cameras: Vec::new(),
+        conflicts: ConflictTable::All,
     })
 }
 
@@ -509,16 +515,21 @@ pub fn blind_corners() -> Result<Scenario, ScenarioError> {
             at: Point2::origin(),
             range: 12.0,
         }],
+        conflicts: ConflictTable::All,
     })
 }
 
 /// The spacing of the grid's aisles, m.
 const GRID_SPACING: f64 = 10.0;
+/// The grid's conflict zones: where its 3 m aisles cross, and a robot's half length.
+const GRID_ZONE: f64 = SIDE_LANE + 0.3;
 
 /// `robots` robots on a square grid of two-way aisles 10 m apart, for scale: M × M
 /// intersections with M the smallest that gives every robot its own aisle stretch. Robot
 /// k starts in the middle of stretch k and shuttles to the middle of a stretch chosen
-/// from k (a fixed scramble, so the same number gives the same site) and back.
+/// from k (a fixed scramble, so the same number gives the same site) and back. Every
+/// intersection is a crossroads of right-hand lanes, so maneuvers that do not cross
+/// (opposite straights, say) may be inside together.
 ///
 /// # Errors
 /// [`ScenarioError::Robots`] for no robots.
@@ -558,7 +569,7 @@ pub fn grid(robots: usize) -> Result<Scenario, ScenarioError> {
     let built = Site {
         aisles,
         stations: middles.clone(),
-        zone_radius: ZONE,
+        zone_radius: GRID_ZONE,
     }
     .build()?;
     let stretches = middles.len();
@@ -589,5 +600,6 @@ pub fn grid(robots: usize) -> Result<Scenario, ScenarioError> {
         tiling: Tiling::new(GRID_TILE).ok(),
         shelves: Vec::new(),
         cameras: Vec::new(),
+        conflicts: ConflictTable::four_way(),
     })
 }

@@ -407,8 +407,10 @@ impl Map {
         let turn = (heading_out - heading_in + PI).rem_euclid(TAU) - PI;
         let direction = if turn.abs() <= FRAC_PI_4 {
             Direction::Straight
-        } else if turn > 0.0 || turn.abs() > 3.0 * FRAC_PI_4 {
-            // Counter-clockwise is left; a U-turn crosses like a left turn.
+        } else if turn.abs() > 3.0 * FRAC_PI_4 {
+            Direction::UTurn
+        } else if turn > 0.0 {
+            // Counter-clockwise is left.
             Direction::Left
         } else {
             Direction::Right
@@ -502,7 +504,7 @@ mod tests {
         assert_eq!(m(1, 3).direction, Direction::Straight);
         assert_eq!(m(1, 4).direction, Direction::Left); // west, then south
         assert_eq!(m(1, 2).direction, Direction::Right); // west, then north
-        assert_eq!(m(1, 1).direction, Direction::Left); // a U-turn
+        assert_eq!(m(1, 1).direction, Direction::UTurn);
         assert_eq!(m(2, 4).entry_arm, EntryArm(1));
         assert_eq!(m(3, 1).entry_arm, EntryArm(2));
         assert_eq!(m(4, 2).entry_arm, EntryArm(3));

@@ -73,7 +73,7 @@ fn a_vehicle_in_the_zone_takes_it_moving_or_not() {
     for (x, y, speed) in [(0.0, 0.0, 0.0), (0.9, -0.9, 0.0), (0.5, 0.0, 1.0)] {
         let guard = guard_seeing(&[vehicle_at(5, x, y, 0.0, speed)]);
         assert_eq!(
-            guard.taken(CROSSROADS, StationId(2), &map),
+            guard.taken(CROSSROADS, StationId(2), &map, |_| false),
             Some(TrackId(5)),
             "at ({x}, {y})"
         );
@@ -94,22 +94,23 @@ fn a_vehicle_outside_the_zone_that_does_not_drive_in_leaves_it_clear() {
         vehicle_at(8, 0.0, -1.5, NORTH, 0.2),
     ];
     let guard = guard_seeing(&outside);
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, |_| false), None);
 }
 
 #[test]
 fn of_two_racing_in_the_higher_station_id_gives_way_and_an_unknown_one_is_given_way_to() {
-    let racer = vehicle_at(5, 0.0, -1.1, NORTH, 1.0);
+    // 0.6 m out at 0.5 m/s: in within the horizon, and it could still stop (in 0.125 m).
+    let racer = vehicle_at(5, 0.0, -1.6, NORTH, 0.5);
     let guard = guard_seeing(&[racer]);
     // Nobody's CAM puts a station there: give way.
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &empty_map()),
+        guard.taken(CROSSROADS, StationId(2), &empty_map(), |_| false),
         Some(TrackId(5))
     );
     for (other, gives_way) in [(1, true), (3, false)] {
         let mut map = empty_map();
-        map.handle_cam(ms(0), &cam(other, 0, 0.0, -1.1));
-        let taken = guard.taken(CROSSROADS, StationId(2), &map);
+        map.handle_cam(ms(0), &cam(other, 0, 0.0, -1.6));
+        let taken = guard.taken(CROSSROADS, StationId(2), &map, |_| false);
         assert_eq!(
             taken.is_some(),
             gives_way,
@@ -119,18 +120,39 @@ fn of_two_racing_in_the_higher_station_id_gives_way_and_an_unknown_one_is_given_
 }
 
 #[test]
+fn one_that_can_no_longer_stop_before_the_zone_is_given_way_to_whatever_its_id() {
+    // 0.6 m out at 1.2 m/s: it needs 0.72 m to stop at 1 m/s², so it has committed.
+    let committed = vehicle_at(5, 0.0, -1.6, NORTH, 1.2);
+    let guard = guard_seeing(&[committed]);
+    let mut map = empty_map();
+    map.handle_cam(ms(0), &cam(3, 0, 0.0, -1.6));
+    assert_eq!(
+        guard.taken(CROSSROADS, StationId(2), &map, |_| false),
+        Some(TrackId(5))
+    );
+    // Braking harder, it could still stop: then the higher id gives way, as above.
+    let mut hard = ZoneGuard::new(GuardConfig {
+        braking: 2.0,
+        ..config()
+    })
+    .unwrap();
+    hard.handle_scan(ms(0), at(0.0, 0.0), Some((-NORTH, 1.0)), &[committed]);
+    assert_eq!(hard.taken(CROSSROADS, StationId(2), &map, |_| false), None);
+}
+
+#[test]
 fn a_vehicle_that_would_reach_the_zone_within_the_horizon_is_driving_in() {
     let map = empty_map();
     // 1.5 m out at 1 m/s: in the zone in 1.5 s.
     let guard = guard_seeing(&[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)]);
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &map),
+        guard.taken(CROSSROADS, StationId(2), &map, |_| false),
         Some(TrackId(5))
     );
     let mut map = empty_map();
     map.handle_cam(ms(0), &cam(3, 0, 0.0, -2.5));
     // Named with a higher id, it gives way to this moving station...
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, |_| false), None);
     // ...but a station standing at its line gives way to it, whatever its id.
     let mut standing = ZoneGuard::new(config()).unwrap();
     standing.handle_scan(
@@ -140,7 +162,7 @@ fn a_vehicle_that_would_reach_the_zone_within_the_horizon_is_driving_in() {
         &[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)],
     );
     assert_eq!(
-        standing.taken(CROSSROADS, StationId(2), &map),
+        standing.taken(CROSSROADS, StationId(2), &map, |_| false),
         Some(TrackId(5))
     );
     // One behind a station driving north follows it: not in its way, even unnamed.
@@ -151,11 +173,14 @@ fn a_vehicle_that_would_reach_the_zone_within_the_horizon_is_driving_in() {
         Some((NORTH, 1.0)),
         &[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)],
     );
-    assert_eq!(followed.taken(CROSSROADS, StationId(2), &empty_map()), None);
+    assert_eq!(
+        followed.taken(CROSSROADS, StationId(2), &empty_map(), |_| false),
+        None
+    );
     // The same vehicle ahead of a station driving south is in its way.
     let ahead = guard_seeing(&[vehicle_at(5, 0.0, -2.5, NORTH, 1.0)]);
     assert_eq!(
-        ahead.taken(CROSSROADS, StationId(2), &empty_map()),
+        ahead.taken(CROSSROADS, StationId(2), &empty_map(), |_| false),
         Some(TrackId(5))
     );
 }
@@ -173,50 +198,51 @@ fn beacons_lend_no_id_and_an_old_scan_tells_nothing() {
         },
     );
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &map),
+        guard.taken(CROSSROADS, StationId(2), &map, |_| false),
         Some(TrackId(5))
     );
     // A clear scan is good for its time to live; after it, or with none, the grant waits.
     let clear = guard_seeing(&[]);
     assert_eq!(
-        clear.clearance(CROSSROADS, StationId(2), &map, ms(499)),
+        clear.clearance(CROSSROADS, StationId(2), &map, ms(499), |_| false),
         Clearance::Go
     );
     assert_eq!(
-        clear.clearance(CROSSROADS, StationId(2), &map, ms(500)),
+        clear.clearance(CROSSROADS, StationId(2), &map, ms(500), |_| false),
         Clearance::Blind
     );
     let never = ZoneGuard::new(config()).unwrap();
     assert_eq!(
-        never.clearance(CROSSROADS, StationId(2), &map, ms(0)),
+        never.clearance(CROSSROADS, StationId(2), &map, ms(0), |_| false),
         Clearance::Blind
     );
     // Where the zone is not known, nothing is guarded.
     assert_eq!(
-        never.clearance(IntersectionId(2), StationId(2), &map, ms(0)),
+        never.clearance(IntersectionId(2), StationId(2), &map, ms(0), |_| false),
         Clearance::Go
     );
 }
 
 #[test]
 fn a_cam_is_moved_on_by_its_motion_to_name_what_the_sensors_see() {
-    // Station 3's CAM put it 1.5 m behind the racer 1.5 s ago, driving north at 1 m/s:
-    // it is the racer, and gives way to station 2.
-    let guard = guard_seeing_at(ms(1500), &[vehicle_at(5, 0.0, -1.1, NORTH, 1.0)]);
+    // Station 3's CAM put it 1.5 m behind the racer 1.5 s ago, driving north at 1 m/s
+    // (the racer has slowed to 0.5 m/s, and could still stop): it is the racer, and gives
+    // way to station 2.
+    let guard = guard_seeing_at(ms(1500), &[vehicle_at(5, 0.0, -1.6, NORTH, 0.5)]);
     let mut map = empty_map();
-    map.handle_cam(ms(0), &moving(cam(3, 0, 0.0, -2.6), NORTH, 1.0));
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
+    map.handle_cam(ms(0), &moving(cam(3, 0, 0.0, -3.1), NORTH, 1.0));
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, |_| false), None);
     // With station 4 just behind it, the map cannot tell which is the racer: give way.
-    map.handle_cam(ms(0), &moving(cam(4, 0, 0.0, -3.1), NORTH, 1.0));
+    map.handle_cam(ms(0), &moving(cam(4, 0, 0.0, -3.6), NORTH, 1.0));
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &map),
+        guard.taken(CROSSROADS, StationId(2), &map, |_| false),
         Some(TrackId(5))
     );
     // Standing there, it is 1.5 m from the racer: not the racer.
     let mut map = empty_map();
-    map.handle_cam(ms(0), &moving(cam(3, 0, 0.0, -2.6), NORTH, 0.0));
+    map.handle_cam(ms(0), &moving(cam(3, 0, 0.0, -3.1), NORTH, 0.0));
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &map),
+        guard.taken(CROSSROADS, StationId(2), &map, |_| false),
         Some(TrackId(5))
     );
 }
@@ -234,13 +260,16 @@ fn people_goods_bad_readings_and_unknown_zones_are_not_the_guards() {
     };
     let broken = vehicle_at(7, f64::NAN, 0.0, 0.0, 0.0);
     let guard = guard_seeing(&[person, goods, broken]);
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, |_| false), None);
     let guard = guard_seeing(&[vehicle_at(8, 0.0, 0.0, 0.0, 0.0)]);
-    assert_eq!(guard.taken(IntersectionId(2), StationId(2), &map), None);
+    assert_eq!(
+        guard.taken(IntersectionId(2), StationId(2), &map, |_| false),
+        None
+    );
     // A new scan replaces the last: the vehicle has gone.
     let mut guard = guard;
     guard.handle_scan(ms(0), at(0.0, 0.0), None, &[]);
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map), None);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, |_| false), None);
 }
 
 #[test]
@@ -254,7 +283,7 @@ fn sightings_are_placed_from_where_the_station_was() {
         &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)],
     );
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &empty_map()),
+        guard.taken(CROSSROADS, StationId(2), &empty_map(), |_| false),
         Some(TrackId(5))
     );
     guard.handle_scan(
@@ -263,7 +292,10 @@ fn sightings_are_placed_from_where_the_station_was() {
         None,
         &[vehicle_at(5, -5.0, 0.0, 0.0, 0.0)],
     );
-    assert_eq!(guard.taken(CROSSROADS, StationId(2), &empty_map()), None);
+    assert_eq!(
+        guard.taken(CROSSROADS, StationId(2), &empty_map(), |_| false),
+        None
+    );
     // At x = -0.4 mm, the station's position says 0: a vehicle seen 1.0004 m east of it
     // stands on the zone's edge, and counts as in.
     guard.handle_scan(
@@ -273,7 +305,7 @@ fn sightings_are_placed_from_where_the_station_was() {
         &[vehicle_at(5, 1.0004, 0.0, 0.0, 0.0)],
     );
     assert_eq!(
-        guard.taken(CROSSROADS, StationId(2), &empty_map()),
+        guard.taken(CROSSROADS, StationId(2), &empty_map(), |_| false),
         Some(TrackId(5))
     );
 }
@@ -401,4 +433,24 @@ fn a_committed_grant_is_not_held() {
     assert_eq!(station.clearance(), Clearance::Go);
     station.handle_scan(ms(2200), &[racer]).unwrap();
     assert_eq!(station.clearance(), Clearance::Go);
+}
+
+#[test]
+fn a_named_vehicle_that_may_be_inside_alongside_leaves_the_zone_clear() {
+    // Inside the zone, and its CAM names it station 5.
+    let guard = guard_seeing(&[vehicle_at(5, 0.5, 0.0, 0.0, 1.0)]);
+    let mut map = empty_map();
+    map.handle_cam(ms(0), &cam(5, 0, 0.5, 0.0));
+    let alongside = |station: StationId| station == StationId(5);
+    assert_eq!(guard.taken(CROSSROADS, StationId(2), &map, alongside), None);
+    // Another station's claim lets nothing in: this one still takes the zone.
+    assert_eq!(
+        guard.taken(CROSSROADS, StationId(2), &map, |s| s == StationId(6)),
+        Some(TrackId(5))
+    );
+    // Nobody's CAM names it: it takes the zone, whatever may be alongside.
+    assert_eq!(
+        guard.taken(CROSSROADS, StationId(2), &empty_map(), |_| true),
+        Some(TrackId(5))
+    );
 }

@@ -33,14 +33,21 @@ impl ConflictTable {
     }
 
     /// A four-arm crossroads with right-hand traffic, arms numbered counter-clockwise
-    /// (0 east, 1 north, 2 west, 3 south): two paths conflict when they cross, leave by the
-    /// same arm or enter by the same arm. Opposite straights, and right turns into
-    /// different arms, do not conflict.
+    /// (0 east, 1 north, 2 west, 3 south), where each path runs straight from the lane it
+    /// comes in by to the lane it leaves by: two paths conflict when they cross, leave by
+    /// the same arm or enter by the same arm. Opposite straights, and right turns into
+    /// different arms, do not conflict; a U-turn meets only what enters or leaves by its
+    /// arm.
     pub fn four_way() -> Self {
         let movements: Vec<Movement> = (0..4u8)
             .flat_map(|arm| {
-                [Direction::Straight, Direction::Left, Direction::Right]
-                    .map(|direction| (EntryArm(arm), direction))
+                [
+                    Direction::Straight,
+                    Direction::Left,
+                    Direction::Right,
+                    Direction::UTurn,
+                ]
+                .map(|direction| (EntryArm(arm), direction))
             })
             .collect();
         let mut pairs = Vec::new();
@@ -54,10 +61,12 @@ impl ConflictTable {
         Self::from_pairs(pairs)
     }
 
-    /// Whether two maneuvers (at the same intersection) conflict.
+    /// Whether two maneuvers (at the same intersection) conflict. A direction this build
+    /// does not know conflicts with everything: its path is not known.
     pub fn conflicts(&self, a: &ManeuverContainer, b: &ManeuverContainer) -> bool {
         match self {
             Self::All => true,
+            _ if !(a.direction.is_known() && b.direction.is_known()) => true,
             Self::Pairs(pairs) => pairs.contains(&(code(movement(a)), code(movement(b)))),
         }
     }
@@ -76,7 +85,8 @@ fn exit_arm(arm: u8, direction: Direction) -> u8 {
     match direction {
         Direction::Left => (arm + 3) % 4,
         Direction::Right => (arm + 1) % 4,
-        // Straight, and a code this build does not know: treat it as the widest path.
+        Direction::UTurn => arm,
+        // Straight (`conflicts` keeps unknown codes out of the table).
         _ => (arm + 2) % 4,
     }
 }
@@ -161,13 +171,33 @@ mod tests {
         ));
         // Opposite left turns pass in front of each other, each in its own half.
         assert!(free(m(SOUTH, Direction::Left), m(NORTH, Direction::Left)));
+        // A U-turn crosses its own arm at the zone's edge: it meets what comes in or goes
+        // out by that arm, and nothing else.
+        let u_turn = m(SOUTH, Direction::UTurn);
+        assert!(conflict(u_turn, m(SOUTH, Direction::Straight)));
+        assert!(conflict(u_turn, m(NORTH, Direction::Straight)));
+        assert!(conflict(u_turn, m(WEST, Direction::Right)));
+        assert!(conflict(u_turn, m(EAST, Direction::Left)));
+        assert!(free(u_turn, m(EAST, Direction::Straight)));
+        assert!(free(u_turn, m(NORTH, Direction::UTurn)));
+        assert!(free(u_turn, m(WEST, Direction::Left)));
         // Two vehicles making the same movement share its lanes.
         for arm in 0..4 {
-            for direction in [Direction::Straight, Direction::Left, Direction::Right] {
+            for direction in [
+                Direction::Straight,
+                Direction::Left,
+                Direction::Right,
+                Direction::UTurn,
+            ] {
                 let a = m(arm, direction);
                 assert!(conflict(a, a));
             }
         }
+        // A direction this build does not know meets everything, itself included.
+        let unknown = m(SOUTH, Direction::Unrecognized(9));
+        assert!(conflict(unknown, m(EAST, Direction::Straight)));
+        assert!(conflict(unknown, m(NORTH, Direction::Right)));
+        assert!(conflict(unknown, unknown));
         // A straight path meets 8 of the 11 other movements: its own arm's two, both
         // crossing straights, the three left turns, and the right turn that also exits north.
         let straight = m(SOUTH, Direction::Straight);

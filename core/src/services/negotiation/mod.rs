@@ -485,6 +485,21 @@ impl Negotiator {
         self.own.as_ref().is_some_and(|own| own.committed)
     }
 
+    /// Whether `station` holds a live claim at the own request's intersection whose
+    /// maneuver does not conflict with the own: the two may be inside together.
+    pub fn crosses_alongside(&self, station: StationId, now: Timestamp) -> bool {
+        let Some(own) = self.own.as_ref() else {
+            return false;
+        };
+        let maneuver = own.request.maneuver;
+        let table = self.config.table(maneuver.id_intersection);
+        self.claims
+            .get(&(maneuver.id_intersection, station))
+            .is_some_and(|claim| {
+                claim.is_live(now, &self.lapse) && !table.conflicts(&maneuver, &claim.maneuver)
+            })
+    }
+
     /// The current request's intersection and id, if any.
     pub fn current_request(&self) -> Option<(IntersectionId, RequestId)> {
         self.own

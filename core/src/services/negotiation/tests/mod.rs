@@ -378,6 +378,34 @@ fn four_robots_from_four_arms_all_cross_and_never_two_conflicting_inside() {
 }
 
 #[test]
+fn a_claim_that_does_not_conflict_may_be_inside_alongside_and_no_other() {
+    let four_way = NegotiationConfig {
+        default_conflicts: ConflictTable::four_way(),
+        ..NegotiationConfig::default()
+    };
+    // Station 1 straight from the south; 2 straight from the north (alongside), 3 from
+    // the east (across its way), 4 asks nothing.
+    let mut site = Site::new(&[1, 2, 3, 4], &four_way);
+    site.request(0, ask(3, Direction::Straight, 0));
+    site.request(1, ask(1, Direction::Straight, 0));
+    site.request(2, ask(0, Direction::Straight, 0));
+    site.run_until(100);
+    let now = ms(site.now);
+    let own = &site.nodes[0];
+    assert!(own.crosses_alongside(StationId(2), now));
+    assert!(!own.crosses_alongside(StationId(3), now));
+    assert!(!own.crosses_alongside(StationId(4), now));
+    // A station asking nothing has no one alongside.
+    assert!(!site.nodes[3].crosses_alongside(StationId(2), now));
+    // Where everything conflicts, no one is.
+    let mut site = Site::new(&[1, 2], &NegotiationConfig::default());
+    site.request(0, ask(3, Direction::Straight, 0));
+    site.request(1, ask(1, Direction::Straight, 0));
+    site.run_until(100);
+    assert!(!site.nodes[0].crosses_alongside(StationId(2), ms(site.now)));
+}
+
+#[test]
 fn with_every_ack_lost_nobody_enters() {
     let config = NegotiationConfig::default();
     let mut site = Site::new(&[1, 2, 3], &config);
