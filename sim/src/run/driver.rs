@@ -750,7 +750,8 @@ mod tests {
         let scenario = grid(5).unwrap();
         let map = &scenario.map;
         let mut report = empty_report(&scenario, SimPolicy::Priority, 1);
-        // Robot 0 starts mid-stretch; its goal is back where it started from, behind it.
+        // Robot 0 drives from the middle of its stretch to its goal, then back: the way
+        // back starts behind it.
         let spec = &scenario.robots[0];
         let (start, goal) = (spec.start, spec.mission.goals[0]);
         let mut driver = driver_to(goal);
