@@ -304,26 +304,28 @@ impl ZoneGuard {
         self.sightings
             .iter()
             .find(|s| {
-                let name = self.named(s, ldm, now);
-                if name.is_some_and(&alongside) {
-                    return false;
-                }
-                if zone.holds(s.point) {
-                    return true;
-                }
+                let inside = zone.holds(s.point);
                 let gap = zone.gap(s.point) - POSE_RESOLUTION;
                 let soon =
                     gap <= config.race_margin || gap <= s.speed * config.horizon.as_secs_f64();
                 let behind = self
                     .own_motion
                     .is_some_and(|(heading, _)| s.offset.dot(&heading) < 0.0);
-                let unstoppable =
-                    gap <= s.speed * s.speed / (2.0 * config.braking) + config.race_margin;
-                s.speed > config.moving_speed
+                let driving_in = s.speed > config.moving_speed
                     && s.heading.dot(&(zone.centre - s.point)) > 0.0
                     && soon
-                    && !behind
-                    && (standing || unstoppable || name.is_none_or(|other| other < own))
+                    && !behind;
+                if !(inside || driving_in) {
+                    return false;
+                }
+                // Only now the map: naming a sighting looks through every station heard.
+                let name = self.named(s, ldm, now);
+                if name.is_some_and(&alongside) {
+                    return false;
+                }
+                let unstoppable =
+                    gap <= s.speed * s.speed / (2.0 * config.braking) + config.race_margin;
+                inside || standing || unstoppable || name.is_none_or(|other| other < own)
             })
             .map(|s| s.track_id)
     }

@@ -14,10 +14,10 @@
 //! - [`negotiation`]: who crosses an intersection first, over MCM and ACK_MCM.
 //!
 //! [`Services`] owns one of each and wires them: a collision risk the CP service finds
-//! becomes a DENM event of the DEN service; the DEN table's changes update the map; the map
-//! the risks and what the lookout finds on the path decide what the vehicle is advised to do ([`Advice`]); the grant and the
-//! guard decide whether it may enter the intersection ahead ([`Clearance`]). See the crate
-//! docs for the drive loop.
+//! becomes a DENM event of the DEN service; the DEN table's changes update the map; the map,
+//! the risks and what the lookout finds on the path decide what the vehicle is advised to do
+//! ([`Advice`]); the grant and the guard decide whether it may enter the intersection ahead
+//! ([`Clearance`]). See the crate docs for the drive loop.
 
 pub mod ca;
 pub mod cp;

@@ -7,6 +7,7 @@ use coop_sim::scenario::file::ScenarioFileError;
 
 use coop_sim::scenario::file::load;
 
+use coop::services::negotiation::ConflictTable;
 use coop_sim::scenario::file::parse;
 use coop_sim::{SimOptions, SimPolicy, run};
 
@@ -101,6 +102,16 @@ fn broken_files_are_refused_with_the_reason() {
     assert_eq!(seeing.shelves.len(), 1);
     assert_eq!(seeing.shelves[0].max, nalgebra::Point2::new(9.0, 8.0));
     assert_eq!(seeing.cameras[0].range, 12.0);
+    // One vehicle inside at a time unless the file says its crossroads let more in.
+    let base = parse(&variant(|_| {})).expect("the base");
+    assert_eq!(base.conflicts, ConflictTable::All);
+    let crossroads = parse(&variant(|f| f["conflicts"] = "four_way".into())).expect("four_way");
+    assert_eq!(crossroads.conflicts, ConflictTable::four_way());
+    let unknown_table = refused(|f| f["conflicts"] = "some".into());
+    assert!(
+        unknown_table.to_string().contains("conflicts"),
+        "{unknown_table}"
+    );
     let idle = refused(|f| f["robots"][0]["goals"] = serde_json::json!([]));
     assert!(matches!(idle, ScenarioFileError::NoGoals(0)), "{idle}");
     let missing = load(std::path::Path::new("no/such/file.json")).expect_err("no file");
